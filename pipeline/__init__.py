@@ -1,0 +1,1 @@
+"""dpfractal's pipeline: job configs, tiling, dask scheduling, the zarr store, rendering, CLI."""
