@@ -1,0 +1,8 @@
+# The seed's 10-million-point map (issue 5): 3162 x 3162 cells over [-pi, pi]^2.
+# The tile divides 3162 (= 2 * 3 * 17 * 31) so mirrored tile pairs are computed once.
+physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
+flip: {pendulum: second, angle: pi, t_max: 25.0}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [3162, 3162], tile: 186}
+integrator: {}
+store: ../out/seed-10M.zarr
+cluster: {workers: 2}

@@ -1,0 +1,312 @@
+"""Job configs: typed, immutable pydantic models loaded from YAML.
+
+A job splits into what determines the result (physics, flip, grid windows and resolution,
+integrator; hashed by `Job.result_hash`) and how it is executed (tile size, store path, cluster,
+zooms; not hashed, so they may change between runs of the same job).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+__all__ = [
+    "ConfigError",
+    "Job",
+    "load_job",
+    "parse_angle",
+]
+
+
+class ConfigError(ValueError):
+    """A job config that cannot be used; the message starts with the dotted field path."""
+
+
+# `pi`, `-pi`, `pi/2`, `2*pi`, `3*pi/4`, `-0.5*pi`: optional coefficient, pi, optional divisor.
+_PI_EXPRESSION = re.compile(
+    r"^(?P<sign>[+-])?\s*(?:(?P<coef>\d+(?:\.\d*)?|\.\d+)\s*\*\s*)?pi"
+    r"(?:\s*/\s*(?P<div>\d+(?:\.\d*)?|\.\d+))?$"
+)
+
+
+def parse_angle(value: Any) -> float:
+    """An angle in rad from a number or a string such as `pi`, `-pi/2` or `3*pi/4` (no eval)."""
+    if isinstance(value, bool):
+        raise ValueError("an angle must be a number or an expression like 'pi/2', not a boolean")
+    if isinstance(value, int | float):
+        angle = float(value)
+    elif isinstance(value, str):
+        text = value.strip().lower()
+        match = _PI_EXPRESSION.match(text)
+        if match:
+            angle = float(match["coef"] or 1) * math.pi / float(match["div"] or 1)
+            if match["div"] is not None and float(match["div"]) == 0:
+                raise ValueError(f"cannot divide by zero in angle {value!r}")
+            angle = -angle if match["sign"] == "-" else angle
+        else:
+            try:
+                angle = float(text)
+            except ValueError:
+                raise ValueError(
+                    f"cannot read {value!r} as an angle; write a number or e.g. 'pi', '-pi/2', "
+                    "'3*pi/4'"
+                ) from None
+    else:
+        raise ValueError(f"an angle must be a number or a string, not {type(value).__name__}")
+    if not math.isfinite(angle):
+        raise ValueError(f"angle {value!r} is not finite")
+    return angle
+
+
+def _parse_window(value: Any) -> Any:
+    if isinstance(value, list | tuple) and len(value) == 2:
+        return (parse_angle(value[0]), parse_angle(value[1]))
+    raise ValueError("a window must be a list of two angles [low, high]")
+
+
+Angle = Annotated[float, BeforeValidator(parse_angle)]
+PositiveInt = Annotated[StrictInt, Field(gt=0)]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
+Tolerance = Annotated[float, Field(gt=0, lt=1, strict=True)]
+
+
+def _check_window(window: tuple[float, float]) -> tuple[float, float]:
+    low, high = window
+    if not low < high:
+        raise ValueError(f"the window [{low}, {high}] is empty or reversed; write [low, high]")
+    # Cell centres must start strictly inside (-pi, pi): the kernel never wraps angles.
+    if low < -math.pi or high > math.pi:
+        raise ValueError(f"the window [{low}, {high}] must lie within [-pi, pi]")
+    return window
+
+
+Window = Annotated[
+    tuple[float, float], BeforeValidator(_parse_window), AfterValidator(_check_window)
+]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Physics(_Model):
+    """The pendulum: `point` masses on light rods or uniform `rod`s; SI units (m/s², m, kg)."""
+
+    model: Literal["point", "rod"]
+    g: PositiveFloat = 9.81
+    length: PositiveFloat = 1.0
+    mass: PositiveFloat = 1.0
+    mass2: PositiveFloat | None = None
+    length2: PositiveFloat | None = None
+
+
+class Flip(_Model):
+    """What counts as a flip: which pendulum passes which angle (rad) before t_max (s)."""
+
+    pendulum: Literal["second", "first", "either"] = "second"
+    angle: Angle = math.pi
+    t_max: PositiveFloat
+
+    @field_validator("angle")
+    @classmethod
+    def _pi_or_two_pi(cls, angle: float) -> float:
+        for allowed in (math.pi, 2 * math.pi):
+            if math.isclose(angle, allowed, rel_tol=1e-9):
+                return allowed  # snap 3.14159265359 to math.pi so the hash is stable
+        raise ValueError(f"must be pi or 2*pi, got {angle}")
+
+
+def _pair(value: Any) -> Any:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ValueError("must be a list of two integers [along theta1, along theta2]")
+    return value
+
+
+def _tile_pair(value: Any) -> Any:
+    if isinstance(value, int) and not isinstance(value, bool):
+        return (value, value)
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ValueError(
+            "must be an integer or a list of two integers [along theta1, along theta2]"
+        )
+    return value
+
+
+class Grid(_Model):
+    """Cell-centred grid: windows in rad, resolution [n1 along theta1, n2 along theta2]."""
+
+    theta1: Window
+    theta2: Window
+    resolution: Annotated[tuple[PositiveInt, PositiveInt], BeforeValidator(_pair)]
+    tile: Annotated[tuple[PositiveInt, PositiveInt], BeforeValidator(_tile_pair)] = (256, 256)
+
+    @property
+    def tile_shape(self) -> tuple[int, int]:
+        """(rows along theta2, columns along theta1) of one tile, clipped to the grid."""
+        return (min(self.tile[1], self.resolution[1]), min(self.tile[0], self.resolution[0]))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows along theta2, columns along theta1) of the whole map."""
+        return (self.resolution[1], self.resolution[0])
+
+
+class Integrator(_Model):
+    """Integrator tolerances passed to the kernel; None keeps the kernel's defaults."""
+
+    rtol: Tolerance | None = None
+    atol: Tolerance | None = None
+
+    def kernel_kwargs(self) -> dict[str, float]:
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
+class Cluster(_Model):
+    """Where the job runs: a LocalCluster of `workers` processes or a running `scheduler`."""
+
+    workers: Annotated[StrictInt, Field(ge=0)] | None = None
+    scheduler: Annotated[str, Field(min_length=1)] | None = None
+
+    @model_validator(mode="after")
+    def _one_of(self) -> Cluster:
+        if self.workers is not None and self.scheduler is not None:
+            raise ValueError("give either workers or scheduler, not both")
+        return self
+
+
+class Zoom(_Model):
+    """A named sub-window (rad) for the picture commands."""
+
+    theta1: Window
+    theta2: Window
+
+
+class Job(_Model):
+    """One map to compute; `store` is an absolute path once loaded through `load_job`."""
+
+    physics: Physics
+    flip: Flip
+    grid: Grid
+    integrator: Integrator = Integrator()
+    store: Path
+    cluster: Cluster = Cluster(workers=2)
+    zooms: dict[str, Zoom] = {}
+
+    def result_spec(self) -> dict[str, Any]:
+        """The settings that determine the result, as plain JSON-ready data."""
+        physics = self.physics.model_dump(mode="json")
+        # Equal arms written out or left implicit are the same pendulum.
+        physics["mass2"] = physics["mass2"] if physics["mass2"] is not None else physics["mass"]
+        physics["length2"] = (
+            physics["length2"] if physics["length2"] is not None else physics["length"]
+        )
+        grid = self.grid.model_dump(mode="json", exclude={"tile"})
+        return {
+            "physics": physics,
+            "flip": self.flip.model_dump(mode="json"),
+            "grid": grid,
+            "integrator": self.integrator.model_dump(mode="json"),
+        }
+
+    def result_hash(self) -> str:
+        """sha256 of the canonical JSON of `result_spec()`."""
+        canonical = json.dumps(self.result_spec(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()
+
+    def kernel_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for `kernels.flip_times` (everything but the angles)."""
+        physics = self.physics.model_dump()
+        kwargs: dict[str, Any] = {
+            "model": physics.pop("model"),
+            **{k: v for k, v in physics.items() if v is not None},
+            "t_max": self.flip.t_max,
+            "pendulum": self.flip.pendulum,
+            "flip_angle": self.flip.angle,
+        }
+        return kwargs | self.integrator.kernel_kwargs()
+
+    def island_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for `kernels.never_flips` (everything but the angles)."""
+        physics = self.physics.model_dump()
+        return {k: v for k, v in physics.items() if v is not None} | {
+            "pendulum": self.flip.pendulum
+        }
+
+
+def differing_fields(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Dotted paths where two nested result specs differ, e.g. ['flip.t_max']."""
+    fields = []
+    for key in sorted(set(old) | set(new)):
+        path = f"{prefix}{key}"
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, Mapping) and isinstance(b, Mapping):
+            fields += differing_fields(a, b, prefix=f"{path}.")
+        elif a != b:
+            fields.append(path)
+    return fields
+
+
+def _format_error(error: ValidationError) -> str:
+    lines = []
+    for item in error.errors():
+        path = ""
+        for part in item["loc"]:
+            path += f"[{part}]" if isinstance(part, int) else f".{part}" if path else str(part)
+        message = item["msg"].removeprefix("Value error, ")
+        if item["type"] == "missing":
+            message = "is required"
+        elif item["type"] == "extra_forbidden":
+            message = "unknown key"
+        lines.append(f"{path or 'config'}: {message}")
+    return "\n".join(lines)
+
+
+def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None = None) -> Job:
+    """Read and validate a job from a YAML file or a mapping.
+
+    A relative `store` resolves against the YAML file's folder, or `base_dir` (default: the
+    current folder) for a mapping. Raises ConfigError with the offending field's dotted path.
+    """
+    if isinstance(source, Mapping):
+        data: Any = dict(source)
+        folder = Path(base_dir) if base_dir is not None else Path.cwd()
+    else:
+        path = Path(source)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        folder = Path(base_dir) if base_dir is not None else path.parent
+    if not isinstance(data, Mapping):
+        raise ConfigError("config: must be a mapping of sections (physics, flip, grid, ...)")
+    data = dict(data)
+    if isinstance(data.get("store"), str) and data["store"].strip():
+        data["store"] = (folder / data["store"]).resolve()
+    elif "store" in data:
+        raise ConfigError("store: must be a non-empty path string")
+    try:
+        return Job.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_error(exc)) from None

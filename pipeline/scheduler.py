@@ -1,0 +1,196 @@
+"""Run planned tile tasks in this process or on a dask cluster; each task writes its own tiles.
+
+The dask client is made by the caller (the CLI) and passed in; `client=None` computes the tiles
+here, one after another (tests, small zooms).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from distributed import Client, as_completed, fire_and_forget
+
+import kernels
+from pipeline.config import Job
+from pipeline.store import (
+    done_tiles,
+    lock_store,
+    prepare_store,
+    status_codes,
+    write_tile,
+)
+from pipeline.tiling import Task, centres, pending_tiles, plan_tasks, plan_tiles
+
+__all__ = [
+    "Progress",
+    "RunSummary",
+    "TaskStats",
+    "compute_task",
+    "plan_job",
+    "run_job",
+    "run_tasks",
+    "submit_job",
+]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TaskStats:
+    """What one task did: cells written and computed, seconds in the kernel and in zarr."""
+
+    points: int
+    computed: int
+    kernel_s: float
+    write_s: float
+
+
+class Progress(Protocol):
+    """Receives progress: `start` once with the work planned, `advance` after each task."""
+
+    def start(self, tasks: int, points: int) -> None: ...
+
+    def advance(self, stats: TaskStats) -> None: ...
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """One run of a job: tiles, points and where the wall time (s) went."""
+
+    tiles_total: int
+    tiles_before: int
+    tasks: int
+    points: int
+    computed: int
+    wall_s: float
+    kernel_s: float
+    write_s: float
+    workers: int
+
+    @property
+    def capacity_s(self) -> float:
+        """Worker-seconds available during the run."""
+        return self.wall_s * self.workers
+
+    @property
+    def kernel_share(self) -> float:
+        """Fraction of worker capacity spent in the kernel; the rest is orchestration."""
+        return self.kernel_s / self.capacity_s if self.capacity_s > 0 else 0.0
+
+    @property
+    def write_share(self) -> float:
+        return self.write_s / self.capacity_s if self.capacity_s > 0 else 0.0
+
+
+def compute_task(task: Task, job: Job) -> TaskStats:
+    """Compute one tile with the kernel and write it (and its mirror) into the job's store."""
+    tile = task.tile
+    n_rows, n_cols = job.grid.shape
+    theta1, theta2 = np.meshgrid(
+        centres(job.grid.theta1, n_cols, tile.col_start, tile.col_stop),
+        centres(job.grid.theta2, n_rows, tile.row_start, tile.row_stop),
+    )
+    theta1, theta2 = theta1.ravel(), theta2.ravel()
+    start = time.perf_counter()
+    flip_time = kernels.flip_times(theta1, theta2, **job.kernel_kwargs())
+    island = kernels.never_flips(theta1, theta2, **job.island_kwargs())
+    kernel_s = time.perf_counter() - start
+    status = status_codes(flip_time, island)
+    write_tile(
+        job.store, tile, flip_time.reshape(tile.shape), status.reshape(tile.shape), task.mirror
+    )
+    return TaskStats(
+        points=task.points,
+        computed=tile.size,
+        kernel_s=kernel_s,
+        write_s=time.perf_counter() - start - kernel_s,
+    )
+
+
+def _task_key(job: Job, task: Task) -> str:
+    # Deterministic keys: the same tile of the same job submitted twice runs once on a cluster.
+    return f"dpfractal-tile-{job.result_hash()[:12]}-{task.tile.row}-{task.tile.col}"
+
+
+def run_tasks(
+    job: Job, tasks: Sequence[Task], client: Client | None = None, progress: Progress | None = None
+) -> list[TaskStats]:
+    """Run tasks (largest first as planned) here or on `client`; return their stats."""
+    results = []
+    if client is None:
+        for task in tasks:
+            results.append(compute_task(task, job))
+            if progress is not None:
+                progress.advance(results[-1])
+        return results
+    futures = client.map(
+        compute_task, tasks, job=job, key=[_task_key(job, task) for task in tasks], pure=False
+    )
+    try:
+        for future in as_completed(futures):
+            results.append(future.result())
+            future.release()
+            if progress is not None:
+                progress.advance(results[-1])
+    except BaseException:
+        client.cancel(futures)
+        raise
+    return results
+
+
+def plan_job(job: Job) -> tuple[int, int, list[Task]]:
+    """(tiles in the map, tiles already done, tasks for the rest), from the store on disk."""
+    plan = plan_tiles(job.grid)
+    done = done_tiles(job.store, plan)
+    never_flips = functools.partial(kernels.never_flips, **job.island_kwargs())
+    return len(plan), len(done), plan_tasks(job.grid, pending_tiles(plan, done), never_flips)
+
+
+def run_job(job: Job, client: Client | None = None, progress: Progress | None = None) -> RunSummary:
+    """Compute the job's missing tiles into its store, creating or resuming it.
+
+    Holds the store's lock throughout. Raises StoreLocked, StoreMismatch or StoreError.
+    """
+    with lock_store(job.store):
+        prepare_store(job, kernels.KERNEL_VERSION)
+        tiles_total, tiles_before, tasks = plan_job(job)
+        if progress is not None:
+            progress.start(len(tasks), sum(task.points for task in tasks))
+        workers = 1 if client is None else max(1, sum(client.nthreads().values()))
+        start = time.perf_counter()
+        stats = run_tasks(job, tasks, client, progress)
+        wall_s = time.perf_counter() - start
+    summary = RunSummary(
+        tiles_total=tiles_total,
+        tiles_before=tiles_before,
+        tasks=len(tasks),
+        points=sum(s.points for s in stats),
+        computed=sum(s.computed for s in stats),
+        wall_s=wall_s,
+        kernel_s=sum(s.kernel_s for s in stats),
+        write_s=sum(s.write_s for s in stats),
+        workers=workers,
+    )
+    logger.info("%s: %d tasks in %.2f s", job.store, summary.tasks, summary.wall_s)
+    return summary
+
+
+def submit_job(job: Job, client: Client) -> int:
+    """Hand the job's missing tiles to the cluster and return the number of tasks submitted.
+
+    The tasks write to the store themselves and run on after this client is gone.
+    """
+    with lock_store(job.store):
+        prepare_store(job, kernels.KERNEL_VERSION)
+        _, _, tasks = plan_job(job)
+    futures = client.map(
+        compute_task, tasks, job=job, key=[_task_key(job, task) for task in tasks], pure=False
+    )
+    fire_and_forget(futures)
+    return len(tasks)
