@@ -1,7 +1,231 @@
-"""Picture commands (render, zoom, energetics, perturbation, evolution); filled in by issue 4."""
+"""Picture commands of `dpfractal`: render, pyramid, zoom, energetics, perturbation, evolution.
+
+Thin typer wrappers: they parse options, call `render`, `pyramid` and `experiments`, report
+what they wrote, and turn expected failures into a one-line message and exit status 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
 
 import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from pipeline.colours import SCHEMES, ColourScale
+from pipeline.legend import write_legend
+from pipeline.render import (
+    Frame,
+    MapInfo,
+    StoreError,
+    Window,
+    cells_window,
+    fit_size,
+    preload,
+    read_map_info,
+    render_frame,
+    window_cells,
+    write_png,
+)
+
+console = Console(highlight=False)
+
+DEFAULT_SIZES = [512, 1024, 2048]
+
+StoreArg = Annotated[Path, typer.Argument(help="A dpfractal zarr store (a folder).")]
+OutOpt = Annotated[
+    Path | None,
+    typer.Option("--out", "-o", help="Folder for the images (default: renders/ beside the store)."),
+]
+SchemeOpt = Annotated[
+    str,
+    typer.Option(help="Colours: log (flip time, log scale), linear, or heyl (Heyl's bands)."),
+]
+CmapOpt = Annotated[str, typer.Option(help="A colorcet palette name for the log/linear schemes.")]
+SpanOpt = Annotated[
+    tuple[float, float] | None,
+    typer.Option(help="Flip times (s) at the two ends of the palette (default: √(l/g) to t_max)."),
+]
+IslandOpt = Annotated[bool, typer.Option("--island", help="Draw the energy island's boundary.")]
+
+
+class CommandError(Exception):
+    """An expected failure: shown as one line, exit status 2."""
+
+
+@contextmanager
+def _errors() -> Iterator[None]:
+    try:
+        yield
+    except (CommandError, StoreError, ValueError, FileNotFoundError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+
+
+def _scale(info: MapInfo, scheme: str, cmap: str, span: tuple[float, float] | None) -> ColourScale:
+    if scheme not in SCHEMES:
+        raise CommandError(f"--scheme: expected one of {', '.join(SCHEMES)}, got {scheme!r}")
+    if span is not None and None in span:  # typer gives (None, None) for an absent tuple
+        span = None
+    return info.colour_scale(scheme, cmap, span)
+
+
+def _parse_window(theta1: tuple[str, str], theta2: tuple[str, str]) -> Window:
+    from pipeline.config import parse_angle
+
+    return Window(
+        (parse_angle(theta1[0]), parse_angle(theta1[1])),
+        (parse_angle(theta2[0]), parse_angle(theta2[1])),
+    )
+
+
+def _default_out(store: Path, out: Path | None) -> Path:
+    return out if out is not None else store.resolve().parent / "renders"
+
+
+def _open(store: Path) -> tuple[list, MapInfo]:
+    from pipeline.pyramid import open_levels
+
+    levels = open_levels(store)
+    return levels, read_map_info(levels[0])
+
+
+def render(
+    store: StoreArg,
+    out: OutOpt = None,
+    size: Annotated[
+        list[int] | None,
+        typer.Option(
+            help="Longer side (px) of a whole-map image; repeat (default: 512 1024 2048)."
+        ),
+    ] = None,
+    native: Annotated[bool, typer.Option(help="Also render at one pixel per stored cell.")] = True,
+    scheme: SchemeOpt = "log",
+    cmap: CmapOpt = "bmy",
+    span: SpanOpt = None,
+    island: IslandOpt = False,
+    zoom: Annotated[
+        str | None, typer.Option(help="Render this zoom window of the job at full resolution.")
+    ] = None,
+    theta1: Annotated[
+        tuple[str, str] | None,
+        typer.Option(help="Explicit window along θ1 (rad; 'pi/2' etc. allowed), with --theta2."),
+    ] = None,
+    theta2: Annotated[
+        tuple[str, str] | None, typer.Option(help="Explicit window along θ2.")
+    ] = None,
+) -> None:
+    """Render the flip-time map of a store to PNGs (plus a colour key), through datashader."""
+    with _errors():
+        levels, info = _open(store)
+        scale = _scale(info, scheme, cmap, span)
+        window, label = _choose_window(info, zoom, theta1, theta2)
+        cells = window_cells(levels[0], window) if window is not None else levels[0]
+        window = cells_window(cells) if window is not None else info.extent
+        sizes = list(size or ([] if label else DEFAULT_SIZES))
+        shape = cells["flip_time"].shape
+        frames = [Frame(window, *fit_size(shape, s)) for s in sizes if s < max(shape)]
+        if native or label:
+            frames.append(Frame(window, *fit_size(shape, None)))
+        folder = _default_out(store, out)
+        stem = Path(store).resolve().name.removesuffix(".zarr")
+        tag = f"-{label}" if label else ""
+        frames = list(dict.fromkeys(frames))  # sizes that round alike are made once
+        levels = preload(levels, frames)
+        with _progress() as progress:
+            task = progress.add_task("rendering", total=len(frames))
+            for frame in frames:  # sizes that round alike are made once
+                picture = render_frame(levels, frame, info, scale, island=island)
+                name = f"{stem}{tag}-{scheme}-{frame.width}x{frame.height}.png"
+                path = write_png(picture.rgba, folder / name)
+                progress.advance(task)
+                console.print(
+                    f"wrote {path}  ({picture.pending_pixels:.1%} of pixels not computed)"
+                )
+        legend = write_legend(scale, info.t_max, folder / f"{stem}-legend-{scheme}.png")
+        console.print(f"wrote {legend}")
+        # Level 0 is in memory when a frame needed it: this reads nothing more then.
+        pending = float(window_cells(levels[0], window)["flip_time"].isnull().mean())
+        console.print(f"{pending:.2%} of the cells in view are not computed yet (shown grey)")
+
+
+def _choose_window(
+    info: MapInfo,
+    zoom: str | None,
+    theta1: tuple[str, str] | None,
+    theta2: tuple[str, str] | None,
+) -> tuple[Window | None, str | None]:
+    explicit = [w for w in (theta1, theta2) if w is not None and None not in w]
+    if zoom is not None and explicit:
+        raise CommandError("give either --zoom or --theta1/--theta2, not both")
+    if zoom is not None:
+        if zoom not in info.zooms:
+            known = ", ".join(sorted(info.zooms)) or "none"
+            raise CommandError(f"--zoom: the store's job has no zoom {zoom!r} (it has: {known})")
+        return info.zooms[zoom], zoom
+    if len(explicit) == 1:
+        raise CommandError("give both --theta1 and --theta2 for an explicit window")
+    if explicit:
+        window = _parse_window(*explicit)
+        label = "window-" + "_".join(f"{v:.4g}" for v in (*window.theta1, *window.theta2))
+        return window, label
+    return None, None
+
+
+def pyramid(
+    store: StoreArg,
+    tiles: Annotated[
+        bool, typer.Option(help="Also write an XYZ PNG tile tree {z}/{x}/{y}.png (256 px).")
+    ] = False,
+    out: OutOpt = None,
+    scheme: SchemeOpt = "log",
+    cmap: CmapOpt = "bmy",
+    span: SpanOpt = None,
+    island: IslandOpt = False,
+) -> None:
+    """Write the multiscale pyramid into the store (groups 1, 2, ...) and, optionally, tiles."""
+    from pipeline.pyramid import max_zoom, plan_levels, plan_tiles, write_pyramid, write_tiles
+
+    with _errors():
+        _, info = _open(store)
+        with _progress() as progress:
+            task = progress.add_task("pyramid levels", total=len(plan_levels(info.shape)))
+            count = write_pyramid(store, progress=lambda _: progress.advance(task))
+        console.print(f"wrote {count} pyramid levels into {store}")
+        if tiles:
+            levels, info = _open(store)
+            scale = _scale(info, scheme, cmap, span)
+            folder = _default_out(store, out) / "tiles"
+            top = max_zoom(info.shape)
+            total = sum(len(plan_tiles(info.extent, z)) for z in range(top + 1))
+            with _progress() as progress:
+                task = progress.add_task("tiles", total=total)
+                written = write_tiles(
+                    levels,
+                    info,
+                    scale,
+                    folder,
+                    island=island,
+                    progress=lambda n: progress.update(task, completed=n),
+                )
+            console.print(f"wrote {written} tiles (zoom 0 to {top}) under {folder}")
 
 
 def register(app: typer.Typer) -> None:
     """Add the picture commands to the `dpfractal` app."""
+    app.command(epilog="Example: dpfractal render out/seed.zarr --size 1024 --island")(render)
+    app.command(epilog="Example: dpfractal pyramid out/seed.zarr --tiles")(pyramid)
