@@ -57,9 +57,10 @@ def parse_angle(value: Any) -> float:
         text = value.strip().lower()
         match = _PI_EXPRESSION.match(text)
         if match:
-            angle = float(match["coef"] or 1) * math.pi / float(match["div"] or 1)
-            if match["div"] is not None and float(match["div"]) == 0:
+            divisor = float(match["div"] or 1)
+            if divisor == 0:
                 raise ValueError(f"cannot divide by zero in angle {value!r}")
+            angle = float(match["coef"] or 1) * math.pi / divisor
             angle = -angle if match["sign"] == "-" else angle
         else:
             try:

@@ -1,0 +1,5 @@
+# expect: flip.angle: must be pi or 2*pi
+physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
+flip: {angle: pi/2, t_max: 3.0}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+store: out.zarr

@@ -1,0 +1,5 @@
+# expect: flip.t_max: is required
+physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
+flip: {pendulum: second, angle: pi}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+store: out.zarr

@@ -1,0 +1,3 @@
+# expect: config: must be a mapping of sections
+- physics
+- flip

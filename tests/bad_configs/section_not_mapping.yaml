@@ -1,0 +1,5 @@
+# expect: flip: Input should be a valid dictionary
+physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
+flip: 3.0
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+store: out.zarr

@@ -1,0 +1,5 @@
+# expect: physics.model: Input should be 'point' or 'rod'
+physics: {model: spring}
+flip: {pendulum: second, angle: pi, t_max: 3.0}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+store: out.zarr

@@ -1,0 +1,5 @@
+# expect: grid.theta1: a window must be a list of two angles
+physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
+flip: {pendulum: second, angle: pi, t_max: 3.0}
+grid: {theta1: [-pi, 0, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+store: out.zarr

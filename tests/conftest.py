@@ -1,0 +1,153 @@
+"""Shared fixtures: tiny job configs, stores under tmp_path, a real dask cluster on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+import zarr
+
+DASK = Path(sys.executable).with_name("dask")
+
+
+def tiny_config(store: Path | str, **sections: Any) -> dict[str, Any]:
+    """A small, fast job (32 x 32 over [-pi, pi]^2, t_max 3 s); keyword sections replace parts."""
+    config: dict[str, Any] = {
+        "physics": {"model": "point", "g": 9.81, "length": 1.0, "mass": 1.0},
+        "flip": {"pendulum": "second", "angle": "pi", "t_max": 3.0},
+        "grid": {"theta1": ["-pi", "pi"], "theta2": ["-pi", "pi"], "resolution": [32, 32]},
+        "store": str(store),
+        "cluster": {"workers": 0},
+    }
+    config["grid"]["tile"] = 8
+    for section, value in sections.items():
+        if isinstance(value, dict) and isinstance(config.get(section), dict):
+            config[section] = config[section] | value
+        else:
+            config[section] = value
+    return config
+
+
+@pytest.fixture
+def write_config(tmp_path: Path) -> Callable[..., Path]:
+    """Write a tiny job's YAML under tmp_path: write_config(name="job", **sections) -> path."""
+
+    def write(name: str = "job", **sections: Any) -> Path:
+        sections.setdefault("store", f"{name}.zarr")
+        config = tiny_config(**sections)
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(config, sort_keys=False))
+        return path
+
+    return write
+
+
+def store_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(flip_time, status) of a store, read fresh."""
+    group = zarr.open_group(path, mode="r")
+    return np.asarray(group["flip_time"][:]), np.asarray(group["status"][:])
+
+
+def chunk_bytes(path: Path) -> dict[str, bytes]:
+    """Every data chunk file of flip_time and status, by relative path (the stored bytes)."""
+    files = {}
+    for array in ("flip_time", "status"):
+        for file in sorted((path / array / "c").rglob("*")):
+            if file.is_file() and not file.name.endswith(".partial"):
+                files[str(file.relative_to(path))] = file.read_bytes()
+    return files
+
+
+def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"gave up waiting for {what} after {timeout} s")
+        time.sleep(0.005)
+
+
+class DaskCluster:
+    """A scheduler and workers started with the `dask` command, each its own process."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.scheduler_file = folder / "scheduler.json"
+        self.processes: list[subprocess.Popen[bytes]] = []
+        self.workers: list[subprocess.Popen[bytes]] = []
+        self._start(
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(self.scheduler_file),
+        )
+        wait_for(self.scheduler_file.exists, 30, "the dask scheduler")
+        self.address = json.loads(self.scheduler_file.read_text())["address"]
+
+    def _start(self, *args: str) -> subprocess.Popen[bytes]:
+        log = open(self.folder / f"{args[0]}-{len(self.processes)}.log", "wb")  # noqa: SIM115
+        process = subprocess.Popen(
+            [str(DASK), *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+        )
+        log.close()
+        self.processes.append(process)
+        return process
+
+    def add_worker(self) -> subprocess.Popen[bytes]:
+        """Start one single-threaded worker without a nanny, so SIGKILL really ends it."""
+        worker = self._start(
+            "worker",
+            "--scheduler-file",
+            str(self.scheduler_file),
+            "--nthreads",
+            "1",
+            "--no-nanny",
+            "--no-dashboard",
+            "--host",
+            "127.0.0.1",
+        )
+        self.workers.append(worker)
+        return worker
+
+    def wait_for_workers(self, n: int, timeout: float = 60) -> None:
+        from distributed import Client
+
+        with Client(self.address, timeout=timeout) as client:
+            client.wait_for_workers(n, timeout=timeout)
+
+    def close(self) -> None:
+        for process in reversed(self.processes):
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGTERM)
+        for process in self.processes:
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+@pytest.fixture
+def dask_cluster(tmp_path: Path) -> Iterator[DaskCluster]:
+    """A real dask scheduler on 127.0.0.1 with two single-threaded worker processes."""
+    cluster = DaskCluster(tmp_path)
+    try:
+        cluster.add_worker()
+        cluster.add_worker()
+        cluster.wait_for_workers(2)
+        yield cluster
+    finally:
+        cluster.close()

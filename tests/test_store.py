@@ -1,0 +1,141 @@
+"""The store contract: layout read through xarray, tile writes, completion and the lock."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+import zarr
+from conftest import tiny_config
+
+from pipeline.config import load_job
+from pipeline.store import (
+    STATUS_MEANINGS,
+    StoreError,
+    StoreLocked,
+    StoreMismatch,
+    create_store,
+    done_tiles,
+    is_locked,
+    last_advanced,
+    lock_store,
+    prepare_store,
+    saved_job,
+    status_codes,
+    write_tile,
+)
+from pipeline.tiling import centres, mirror_of, plan_tiles
+
+
+@pytest.fixture
+def job(tmp_path: Path):
+    return load_job(tiny_config(tmp_path / "s.zarr", grid={"resolution": [32, 24], "tile": 8}))
+
+
+def test_layout_through_xarray(job) -> None:
+    create_store(job, "k-1")
+    ds = xr.open_zarr(job.store)
+    assert ds.flip_time.dims == ("theta2", "theta1") and ds.status.dims == ("theta2", "theta1")
+    assert ds.flip_time.dtype == np.float32 and ds.status.dtype == np.uint8
+    assert ds.flip_time.encoding["chunks"] == (8, 8)
+    assert set(ds.coords) == {"theta1", "theta2"}
+    assert ds.theta1.values.tobytes() == centres(job.grid.theta1, 32).tobytes()
+    assert ds.theta2.values.tobytes() == centres(job.grid.theta2, 24).tobytes()
+    assert np.isnan(ds.flip_time.values).all() and (ds.status.values == 0).all()
+    assert ds.attrs["result_hash"] == job.result_hash()
+    assert ds.attrs["kernel_version"] == "k-1"
+    assert ds.attrs["units"] == {"flip_time": "s", "theta1": "rad", "theta2": "rad"}
+    assert ds.attrs["status_codes"] == STATUS_MEANINGS
+    assert ds.flip_time.attrs["units"] == "s" and ds.theta1.attrs["units"] == "rad"
+    assert load_job(ds.attrs["config"]) == job
+
+
+def test_saved_job_follows_a_moved_store(job, tmp_path: Path) -> None:
+    create_store(job, "k-1")
+    moved = tmp_path / "moved.zarr"
+    job.store.rename(moved)
+    assert saved_job(moved) == job.model_copy(update={"store": moved})
+
+
+def test_status_codes() -> None:
+    flip = np.array([1.5, math.inf, math.inf, 0.25])
+    island = np.array([False, False, True, False])
+    assert status_codes(flip, island).tolist() == [1, 2, 3, 1]
+
+
+def test_tile_done_only_when_status_complete(job) -> None:
+    create_store(job, "k-1")
+    plan = plan_tiles(job.grid)
+    tile, other = plan[0], plan[5]
+    mirror = mirror_of(tile, job.grid)
+    flip = np.arange(64, dtype=np.float64).reshape(8, 8)
+    write_tile(job.store, tile, flip, np.ones((8, 8), np.uint8), mirror=mirror)
+    status = np.ones((8, 8), np.uint8)
+    status[3, 4] = 0  # a tile with a pending cell is not done
+    write_tile(job.store, other, flip, status)
+    assert done_tiles(job.store, plan) == sorted([tile, mirror])
+    group = zarr.open_group(job.store, mode="r")
+    assert (group["flip_time"][mirror.rows, mirror.cols] == flip[::-1, ::-1]).all()
+
+
+def test_corrupt_status_chunk_is_pending(job) -> None:
+    create_store(job, "k-1")
+    plan = plan_tiles(job.grid)
+    for tile in plan[:2]:
+        write_tile(job.store, tile, np.zeros(tile.shape), np.ones(tile.shape, np.uint8))
+    chunk = job.store / "status" / "c" / "0" / "1"
+    chunk.write_bytes(chunk.read_bytes()[:5])  # a torn write, should the rename ever fail us
+    assert done_tiles(job.store, plan) == [plan[0]]
+
+
+def test_reader_sees_later_tiles(job) -> None:
+    create_store(job, "k-1")
+    ds = xr.open_zarr(job.store)  # opened before any tile is written
+    tile = plan_tiles(job.grid)[0]
+    write_tile(job.store, tile, np.full(tile.shape, 2.5), np.ones(tile.shape, np.uint8))
+    assert (ds.flip_time.values[tile.rows, tile.cols] == 2.5).all()
+
+
+def test_last_advanced(job) -> None:
+    create_store(job, "k-1")
+    assert last_advanced(job.store) is None
+    tile = plan_tiles(job.grid)[0]
+    write_tile(job.store, tile, np.zeros(tile.shape), np.ones(tile.shape, np.uint8))
+    assert last_advanced(job.store) is not None
+
+
+def test_prepare_store_refuses_another_job(job, tmp_path: Path) -> None:
+    assert prepare_store(job, "k-1") is True
+    assert prepare_store(job, "k-1") is False
+    other = load_job(
+        tiny_config(job.store, grid={"resolution": [32, 24], "tile": 8}, flip={"t_max": 4.0})
+    )
+    with pytest.raises(StoreMismatch) as error:
+        prepare_store(other, "k-2")
+    assert error.value.differences == [
+        "flip.t_max: store has 3.0, config has 4.0",
+        "kernel_version: store has 'k-1', installed kernel is 'k-2'",
+    ]
+    retiled = job.model_copy(update={"grid": job.grid.model_copy(update={"tile": (4, 4)})})
+    with pytest.raises(StoreMismatch, match=r"grid.tile: store has \[8, 8\], config has \[4, 4\]"):
+        prepare_store(retiled, "k-1")
+
+
+def test_prepare_store_refuses_a_foreign_folder(job) -> None:
+    job.store.mkdir()
+    (job.store / "notes.txt").write_text("mine")
+    with pytest.raises(StoreError, match="not empty"):
+        prepare_store(job, "k-1")
+
+
+def test_lock_is_exclusive(tmp_path: Path) -> None:
+    path = tmp_path / "s.zarr"
+    with lock_store(path):
+        assert is_locked(path)
+        with pytest.raises(StoreLocked, match="in use by another dpfractal driver"):
+            with lock_store(path):
+                pass
+    assert not is_locked(path)
