@@ -6,6 +6,7 @@ what they wrote, and turn expected failures into a one-line message and exit sta
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -225,7 +226,151 @@ def pyramid(
             console.print(f"wrote {written} tiles (zoom 0 to {top}) under {folder}")
 
 
+ModelOpt = Annotated[str, typer.Option(help="point (point masses) or rod (uniform rods).")]
+
+
+def _physics(model: str, g: float, length: float, mass: float) -> dict:
+    if model not in ("point", "rod"):
+        raise CommandError(f"--model: expected point or rod, got {model!r}")
+    for name, value in (("--g", g), ("--length", length), ("--mass", mass)):
+        if not value > 0:
+            raise CommandError(f"{name}: must be > 0, got {value}")
+    return {"model": model, "g": g, "length": length, "mass": mass}
+
+
+def energetics(
+    model: ModelOpt = "point",
+    pendulum: Annotated[str, typer.Option(help="second, first or either.")] = "second",
+    g: Annotated[float, typer.Option(help="Gravity (m/s²).")] = 9.81,
+    length: Annotated[float, typer.Option(help="Arm length (m).")] = 1.0,
+    mass: Annotated[float, typer.Option(help="Mass of each body (kg).")] = 1.0,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the figure.")] = Path(
+        "renders"
+    ),
+) -> None:
+    """The energetics map: energy at rest over (θ1, θ2), the island and its boundary."""
+    from pipeline.experiments import island_equation, plot_energetics
+
+    with _errors():
+        physics = _physics(model, g, length, mass)
+        if pendulum not in ("second", "first", "either"):
+            raise CommandError(f"--pendulum: expected second, first or either, got {pendulum!r}")
+        path = plot_energetics(physics, out / f"energetics-{model}-{pendulum}.png", pendulum)
+        console.print(f"island boundary: {island_equation(physics, pendulum)}")
+        console.print(f"wrote {path}")
+
+
+def perturbation(
+    epsilon: Annotated[float, typer.Option(help="Offset of the second start in θ2 (rad).")] = 0.01,
+    model: ModelOpt = "point",
+    t_end: Annotated[float, typer.Option(help="Length of the run (s).")] = 20.0,
+    frames: Annotated[int, typer.Option(help="Frames of the animation.")] = 200,
+    g: Annotated[float, typer.Option(help="Gravity (m/s²).")] = 9.81,
+    length: Annotated[float, typer.Option(help="Arm length (m).")] = 1.0,
+    mass: Annotated[float, typer.Option(help="Mass of each body (kg).")] = 1.0,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the outputs.")] = Path(
+        "renders"
+    ),
+) -> None:
+    """Two pendulums from θ1 = θ2 = π/2, one at θ2 + ε: animation, separation, Lyapunov fit."""
+    from pipeline.experiments import diverge, plot_divergence, write_swing_gif
+
+    with _errors():
+        physics = _physics(model, g, length, mass)
+        if not 0 < abs(epsilon) < 1:
+            raise CommandError(f"--epsilon: expected 0 < |ε| < 1 rad, got {epsilon}")
+        if frames < 2 or not t_end > 0:
+            raise CommandError("--frames must be at least 2 and --t-end > 0")
+        divergence = diverge(physics, epsilon, t_end)
+        tag = f"{model}-eps{epsilon:g}"
+        plot = plot_divergence(divergence, physics, out / f"perturbation-{tag}-separation.png")
+        gif = write_swing_gif(physics, out / f"perturbation-{tag}.gif", epsilon, t_end, frames)
+        unit = math.sqrt(length / g)
+        console.print(
+            f"Lyapunov estimate: λ = {divergence.growth_rate:.3g} /s "
+            f"({divergence.growth_rate * unit:.3g} per √(l/g)), fitted over "
+            f"t = {divergence.fit_window[0]:.2f} to {divergence.fit_window[1]:.2f} s"
+        )
+        console.print(f"wrote {plot}\nwrote {gif}")
+
+
+def evolution(
+    store: StoreArg,
+    frames: Annotated[int, typer.Option(help="Frames: horizons t_k = k t_max / frames.")] = 40,
+    size: Annotated[int, typer.Option(help="Longer side of the frames (px).")] = 512,
+    scheme: SchemeOpt = "log",
+    cmap: CmapOpt = "bmy",
+    span: SpanOpt = None,
+    out: OutOpt = None,
+) -> None:
+    """Animate the map as the horizon grows, from the stored map alone (no integration)."""
+    from pipeline.experiments import evolution_frames, write_gif
+    from pipeline.render import aggregate_map, choose_level
+
+    with _errors():
+        if frames < 1:
+            raise CommandError(f"--frames: expected at least 1, got {frames}")
+        levels, info = _open(store)
+        scale = _scale(info, scheme, cmap, span)
+        frame = Frame(info.extent, *fit_size(info.shape, min(size, max(info.shape))))
+        classes, u = aggregate_map(choose_level(levels, frame)["flip_time"], frame, scale)
+        horizons = [info.t_max * (k + 1) / frames for k in range(frames)]
+        images = [image[::-1] for image in evolution_frames(classes, u, scale, horizons)]
+        stem = Path(store).resolve().name.removesuffix(".zarr")
+        path = write_gif(
+            images,
+            _default_out(store, out) / f"{stem}-evolution-{scheme}.gif",
+            captions=[f"flipped by t = {t:.3g} s" for t in horizons],
+        )
+        console.print(f"wrote {path} ({frames} frames up to t_max = {info.t_max:g} s)")
+
+
+def zoom(
+    store: StoreArg,
+    name: Annotated[str, typer.Argument(help="A zoom window named in the store's job.")],
+    resolution: Annotated[int, typer.Option(help="Cells along θ1 of the new map.")] = 512,
+    scheme: SchemeOpt = "log",
+    island: IslandOpt = False,
+    out: OutOpt = None,
+) -> None:
+    """Compute a zoom window afresh at a new resolution (its own store), then render it."""
+    from pipeline.config import load_job
+    from pipeline.scheduler import run_job
+    from pipeline.store import saved_job
+
+    with _errors():
+        _, info = _open(store)
+        if name not in info.zooms:
+            known = ", ".join(sorted(info.zooms)) or "none"
+            raise CommandError(f"the store's job has no zoom {name!r} (it has: {known})")
+        if resolution < 1:
+            raise CommandError(f"--resolution: expected a positive number, got {resolution}")
+        window = info.zooms[name]
+        job = saved_job(store)
+        aspect = (window.theta2[1] - window.theta2[0]) / (window.theta1[1] - window.theta1[0])
+        rows = max(1, round(resolution * aspect))
+        config = job.model_dump(mode="json")
+        config["grid"] |= {
+            "theta1": list(window.theta1),
+            "theta2": list(window.theta2),
+            "resolution": [resolution, rows],
+            "tile": [min(resolution, 256), min(rows, 256)],
+        }
+        stem = Path(store).resolve().name.removesuffix(".zarr")
+        config["store"] = str(Path(store).resolve().parent / f"{stem}-{name}-{resolution}.zarr")
+        config["zooms"] = {}
+        zoom_job = load_job(config)
+        console.print(f"computing {resolution} x {rows} cells of {name!r} into {zoom_job.store}")
+        summary = run_job(zoom_job, client=None)
+        console.print(f"computed {summary.computed} cells in {summary.wall_s:.1f} s")
+    render(zoom_job.store, out=out or _default_out(store, None), scheme=scheme, island=island)
+
+
 def register(app: typer.Typer) -> None:
     """Add the picture commands to the `dpfractal` app."""
     app.command(epilog="Example: dpfractal render out/seed.zarr --size 1024 --island")(render)
     app.command(epilog="Example: dpfractal pyramid out/seed.zarr --tiles")(pyramid)
+    app.command(epilog="Example: dpfractal zoom out/seed.zarr bud --resolution 1024")(zoom)
+    app.command(epilog="Example: dpfractal energetics --model rod")(energetics)
+    app.command(epilog="Example: dpfractal perturbation --epsilon 0.001")(perturbation)
+    app.command(epilog="Example: dpfractal evolution out/seed.zarr --frames 60")(evolution)

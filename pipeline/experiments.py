@@ -1,0 +1,246 @@
+"""The seed's experiments: the energetics map, two nearby pendulums diverging, and the map
+growing as the horizon grows (made from one stored map, without integrating again).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from PIL import Image, ImageDraw
+
+import kernels
+from pipeline.colours import FLIPPED, PENDING, PENDING_RGBA, ColourScale, shade_classes
+from pipeline.island import (
+    energy_at_rest,
+    island_margin,
+    physics_kwargs,
+    potential_coefficients,
+    time_unit,
+)
+
+log = logging.getLogger(__name__)
+
+_PI_TICKS = (np.arange(-4, 5) * np.pi / 4, ["-π", "", "-π/2", "", "0", "", "π/2", "", "π"])
+
+
+def island_equation(physics: Mapping[str, Any], pendulum: str = "second") -> str:
+    """The island's boundary as an equation in cos θ1 and cos θ2 (Q normalised to 1)."""
+    p, q = potential_coefficients(physics)
+    threshold = {"second": p - q, "first": q - p, "either": abs(p - q)}[pendulum]
+    return f"{p / q:.3g} cos θ1 + cos θ2 = {threshold / q:.3g}"
+
+
+def plot_energetics(
+    physics: Mapping[str, Any], path: str | Path, pendulum: str = "second", n: int = 401
+) -> Path:
+    """Figure of the energy at rest over (θ1, θ2) with the island and its boundary; a PNG."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    theta = np.linspace(-np.pi, np.pi, n)
+    theta1, theta2 = np.meshgrid(theta, theta)
+    energy = energy_at_rest(theta1, theta2, physics)
+    margin = island_margin(theta1, theta2, physics, pendulum)
+    figure = Figure(figsize=(6.4, 5.2), dpi=100, layout="constrained")
+    axes = figure.add_subplot()
+    mesh = axes.pcolormesh(theta, theta, energy, cmap="viridis", shading="nearest")
+    figure.colorbar(mesh, ax=axes, label="energy at rest (J)")
+    # Hatch the island, where the flip is energetically impossible.
+    axes.contourf(theta, theta, margin, levels=[0, np.inf], colors="none", hatches=["//"])
+    axes.contour(theta, theta, margin, levels=[0], colors="white", linewidths=1.5)
+    boundary = Line2D([], [], color="white", lw=1.5, label=island_equation(physics, pendulum))
+    axes.legend(handles=[boundary], loc="upper right", fontsize="small", facecolor="0.6")
+    axes.set_xticks(*_PI_TICKS)
+    axes.set_yticks(*_PI_TICKS)
+    axes.set_xlabel("θ1 (rad)")
+    axes.set_ylabel("θ2 (rad)")
+    axes.set_aspect("equal")
+    axes.set_title(
+        f"Energetics ({physics.get('model', 'point')} model): hatched, the {pendulum}\n"
+        "pendulum has too little energy ever to flip",
+        fontsize="medium",
+    )
+    figure.savefig(path)
+    return path
+
+
+@dataclass(frozen=True)
+class Divergence:
+    """Two pendulums started ε apart: sampled times (s), their separation and its growth."""
+
+    times: npt.NDArray[np.float64]
+    separation: npt.NDArray[np.float64]  # dimensionless: angles in rad, rates times sqrt(l/g)
+    growth_rate: float  # 1/s, the fitted exponent: a Lyapunov estimate
+    fit_window: tuple[float, float]  # s
+    intercept: float  # ln separation at t = 0 of the fit
+
+
+def state_separation(
+    a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], unit: float
+) -> npt.NDArray[np.float64]:
+    """Distance between states (…, 4) = θ1, θ2 (rad), ω1, ω2 (rad/s), rates scaled by unit (s)."""
+    scale = np.array([1.0, 1.0, unit, unit])
+    return np.sqrt((((a - b) * scale) ** 2).sum(axis=-1))
+
+
+def fit_growth_rate(
+    times: npt.NDArray[np.float64], separation: npt.NDArray[np.float64], saturation: float = 1.0
+) -> tuple[float, float, tuple[float, float]]:
+    """(rate 1/s, intercept, (t0, t1)): least squares of ln separation over the growth phase.
+
+    The phase ends where the separation first reaches `saturation` (it saturates at the size of
+    the attractor, of order 1 rad); it starts after the first tenth of it, past the transient while
+    the perturbation turns into the growing direction.
+    """
+    above = np.flatnonzero(separation >= saturation)
+    end = above[0] if len(above) else len(times) - 1
+    start = end // 10
+    if end - start < 3:
+        raise ValueError("the separation saturates too early to fit a growth rate")
+    t, y = times[start : end + 1], np.log(np.maximum(separation[start : end + 1], 1e-300))
+    rate, intercept = np.polyfit(t, y, 1)
+    return float(rate), float(intercept), (float(t[0]), float(t[-1]))
+
+
+def diverge(
+    physics: Mapping[str, Any],
+    epsilon: float = 0.01,
+    t_end: float = 20.0,
+    theta: tuple[float, float] = (math.pi / 2, math.pi / 2),
+    dt: float = 0.01,
+    saturation: float = 1.0,
+) -> Divergence:
+    """Integrate from (θ1, θ2) and (θ1, θ2 + ε) at rest and fit how fast they part."""
+    times = np.arange(0.0, t_end + dt / 2, dt)
+    states = kernels.simulate(
+        [theta[0], theta[0]], [theta[1], theta[1] + epsilon], times, **physics_kwargs(physics)
+    )
+    separation = state_separation(states[0], states[1], time_unit(physics))
+    rate, intercept, window = fit_growth_rate(times, separation, saturation)
+    return Divergence(times, separation, rate, window, intercept)
+
+
+def plot_divergence(divergence: Divergence, physics: Mapping[str, Any], path: str | Path) -> Path:
+    """Separation over time on a log axis with the fitted exponential; a PNG."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    d = divergence
+    unit = time_unit(physics)
+    figure = Figure(figsize=(6.4, 4.0), dpi=100, layout="constrained")
+    axes = figure.add_subplot()
+    axes.semilogy(d.times, d.separation, lw=1, label="separation")
+    t = np.linspace(*d.fit_window, 50)
+    axes.semilogy(
+        t,
+        np.exp(d.intercept + d.growth_rate * t),
+        "r--",
+        label=f"fit: λ = {d.growth_rate:.3g} /s = {d.growth_rate * unit:.3g} /√(l/g)",
+    )
+    axes.axvspan(*d.fit_window, color="0.9", zorder=0, label="growth phase (fit)")
+    axes.set_xlabel("t (s)")
+    axes.set_ylabel("state separation (rad; rates × √(l/g))")
+    axes.legend(loc="lower right", fontsize="small")
+    figure.savefig(path)
+    return path
+
+
+def _arm_points(states: npt.NDArray, physics: Mapping[str, Any], centre: float, px_per_m: float):
+    l1 = float(physics.get("length", 1.0))
+    l2 = float(physics.get("length2") or l1)
+    th1, th2 = states[..., 0], states[..., 1]
+    x1, y1 = l1 * np.sin(th1), l1 * np.cos(th1)
+    x2, y2 = x1 + l2 * np.sin(th2), y1 + l2 * np.cos(th2)
+    # Image rows grow downwards, as does y = l cos θ for θ measured from the downward vertical.
+    return [(centre + px_per_m * x, centre + px_per_m * y) for x, y in ((x1, y1), (x2, y2))]
+
+
+def write_swing_gif(
+    physics: Mapping[str, Any],
+    path: str | Path,
+    epsilon: float = 0.01,
+    t_end: float = 20.0,
+    frames: int = 200,
+    size: int = 320,
+    theta: tuple[float, float] = (math.pi / 2, math.pi / 2),
+) -> Path:
+    """GIF of both pendulums swinging (blue: unperturbed, orange: θ2 + ε); `frames` frames."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    times = np.linspace(0.0, t_end, frames)
+    states = kernels.simulate(
+        [theta[0], theta[0]], [theta[1], theta[1] + epsilon], times, **physics_kwargs(physics)
+    )
+    reach = float(physics.get("length", 1.0)) + float(
+        physics.get("length2") or physics.get("length", 1.0)
+    )
+    centre, px_per_m = size / 2, 0.45 * size / reach
+    arms = [_arm_points(states[i], physics, centre, px_per_m) for i in range(2)]
+    colours = [(40, 90, 220), (240, 130, 20)]
+    images = []
+    for k, t in enumerate(times):
+        image = Image.new("RGB", (size, size), (255, 255, 255))
+        draw = ImageDraw.Draw(image)
+        for (p1, p2), colour in zip(arms, colours, strict=True):
+            joints = [(centre, centre), (p1[0][k], p1[1][k]), (p2[0][k], p2[1][k])]
+            draw.line(joints, fill=colour, width=3)
+            for x, y in joints[1:]:
+                draw.ellipse([x - 6, y - 6, x + 6, y + 6], fill=colour)
+        draw.text((6, 6), f"t = {t:5.2f} s   eps = {epsilon:g} rad", fill=(0, 0, 0))
+        images.append(image.quantize(colors=16))
+    duration = max(20, round(1000 * t_end / max(frames - 1, 1)))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0)
+    return path
+
+
+def evolution_frames(
+    classes: npt.NDArray[np.uint8],
+    u: npt.NDArray[np.floating],
+    scale: ColourScale,
+    horizons: Sequence[float],
+) -> list[npt.NDArray[np.uint8]]:
+    """RGBA frames (rows ascending in θ2) of the pixels flipped by each horizon t_k (s).
+
+    A pixel counts as flipped by t_k when it is a flipping pixel whose mean flip time (the
+    colour coordinate's) is at most t_k; the rest are black, not-computed pixels grey.
+    """
+    flipped = (classes == FLIPPED) & np.isfinite(u)
+    flip_time = np.full(u.shape, np.inf)
+    flip_time[flipped] = u[flipped] if scale.scheme == "linear" else np.power(10.0, u[flipped])
+    frames = []
+    for horizon in horizons:
+        shown = np.where(flip_time <= horizon, FLIPPED, 1).astype(np.uint8)
+        frame = shade_classes(shown, u, scale)
+        frame[classes == PENDING] = PENDING_RGBA
+        frames.append(frame)
+    return frames
+
+
+def write_gif(
+    frames: Sequence[npt.NDArray[np.uint8]],
+    path: str | Path,
+    captions: Sequence[str] | None = None,
+    duration_ms: int = 200,
+) -> Path:
+    """Write RGBA frames (top row first) as a looping GIF, each with an optional caption strip."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images = []
+    for k, frame in enumerate(frames):
+        image = Image.fromarray(np.ascontiguousarray(frame[..., :3]))
+        if captions is not None:
+            strip = Image.new("RGB", (image.width, image.height + 18), (255, 255, 255))
+            strip.paste(image, (0, 0))
+            ImageDraw.Draw(strip).text((4, image.height + 3), captions[k], fill=(0, 0, 0))
+            image = strip
+        # An adaptive palette per frame: 256 colours hold the colormap and the fixed colours.
+        images.append(image.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=0))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=duration_ms, loop=0)
+    return path
