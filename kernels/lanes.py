@@ -1,0 +1,234 @@
+"""The flip-time lane kernel: structure-of-arrays lanes advanced in lock step.
+
+Each of LANES lanes holds one trajectory with its own time and step size. One sweep advances every
+lane by one DP5 step attempt in a single branch-free loop that LLVM vectorizes; a short scalar
+sweep then retires lanes whose pendulum flipped (locating the crossing on the dense output) or
+reached t_max, and refills them at once from the remaining points, so no lane idles on early
+flippers. A lane's arithmetic never mixes with another's, so a point's result does not depend on
+which points share the call (tests/test_flips.py::test_result_is_independent_of_batch).
+"""
+
+import numpy as np
+from numba import njit
+
+from .dynamics import accelerations
+from .integrators import dense_angle, dp5_step, step_factor
+from .trig import FASTMATH
+
+LANES = 64
+_SAMPLES = 16  # dense-output samples per step when looking for a crossing
+_GOLDEN = 0.6180339887498949
+
+# Offsets of the lane fields in the flat state array.
+P1 = 0 * LANES
+P2 = 1 * LANES
+Q1 = 2 * LANES
+Q2 = 3 * LANES
+F1 = 4 * LANES
+F2 = 5 * LANES
+T = 6 * LANES
+H = 7 * LANES
+O1 = 8 * LANES
+O2 = 9 * LANES
+OQ1 = 10 * LANES
+OQ2 = 11 * LANES
+OT = 12 * LANES
+OH = 13 * LANES
+R51 = 14 * LANES
+R52 = 15 * LANES
+EVENT = 16 * LANES
+ENDED = 17 * LANES
+_FIELDS = 18
+
+
+@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+def _excess(s, p0, p1, q0, q1, r5, h, angle):
+    return abs(dense_angle(s, p0, p1, q0, q1, r5, h)) - angle
+
+
+@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+def _bisect(lo, hi, p0, p1, q0, q1, r5, h, angle):
+    # Invariant: excess(lo) < 0 <= excess(hi); 60 halvings reach the limit of float64.
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if mid <= lo or mid >= hi:
+            break
+        if _excess(mid, p0, p1, q0, q1, r5, h, angle) >= 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+def crossing(p0, p1, q0, q1, r5, h, angle):
+    """First s in (0, 1] where |angle(s)| reaches `angle` within a step, or -1.0 if none.
+
+    Scans the dense output, so a pendulum that pokes over the top and back inside one step is
+    caught too (PHYSICS.md's first trap); tests/test_flips.py::test_grazing_flip_inside_a_step.
+    """
+    prev = 0.0
+    best_s = 0.0
+    best_e = -np.inf
+    for k in range(1, _SAMPLES + 1):
+        s = k / _SAMPLES
+        e = abs(p1) - angle if k == _SAMPLES else _excess(s, p0, p1, q0, q1, r5, h, angle)
+        if e >= 0.0:
+            return _bisect(prev, s, p0, p1, q0, q1, r5, h, angle)
+        if e > best_e:
+            best_e = e
+            best_s = s
+        prev = s
+    if best_s >= 1.0:
+        return -1.0
+    # No sample is over: refine the highest interior sample by golden-section search.
+    lo = best_s - 1.0 / _SAMPLES
+    hi = best_s + 1.0 / _SAMPLES
+    for _ in range(50):
+        a = hi - _GOLDEN * (hi - lo)
+        b = lo + _GOLDEN * (hi - lo)
+        if _excess(a, p0, p1, q0, q1, r5, h, angle) > _excess(b, p0, p1, q0, q1, r5, h, angle):
+            hi = b
+        else:
+            lo = a
+    top = 0.5 * (lo + hi)
+    if _excess(top, p0, p1, q0, q1, r5, h, angle) >= 0.0:
+        return _bisect(best_s - 1.0 / _SAMPLES, top, p0, p1, q0, q1, r5, h, angle)
+    return -1.0
+
+
+@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+def _near(p0, p1, q0, q1, h, angle):
+    # True when the angle may reach `angle` during the step: it ends over, or it turns round
+    # (omega changes sign) close enough to the top that the turning point could be over it.
+    a0 = abs(p0)
+    a1 = abs(p1)
+    top = a0 if a0 > a1 else a1
+    return (a1 >= angle) | ((q0 * q1 <= 0.0) & (top + h * (abs(q0) + abs(q1)) >= angle))
+
+
+@njit(nogil=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+def flip_times_core(
+    theta1, theta2, out, coeffs, t_max, watch1, watch2, angle, rtol, atol, h0, h_max
+):
+    """Write into out[i] the first time |theta_k| reaches `angle` (watched k), or inf by t_max.
+
+    theta1, theta2: starting angles in rad (at rest); t_max, h0, h_max in s.
+    """
+    ca, cb, cc, cp, cq = coeffs
+    n = theta1.shape[0]
+    # All lane fields live in one flat array at constant offsets: with a single base pointer
+    # LLVM proves the lane loop free of aliasing and vectorizes it (separate arrays defeat it).
+    lane = np.zeros(_FIELDS * LANES)
+    point = np.full(LANES, -1, dtype=np.int64)
+
+    taken = 0
+    active = 0
+    for j in range(LANES):
+        if taken < n:
+            _load(lane, point, j, taken, theta1, theta2, h0, coeffs)
+            taken += 1
+            active += 1
+
+    while active > 0:
+        # Vectorized sweep: one step attempt for every lane.
+        for j in range(LANES):
+            a1 = lane[P1 + j]
+            a2 = lane[P2 + j]
+            w1 = lane[Q1 + j]
+            w2 = lane[Q2 + j]
+            tj = lane[T + j]
+            remaining = t_max - tj
+            last = lane[H + j] >= remaining
+            hs = remaining if last else lane[H + j]
+            n1, n2, m1, m2, g1, g2, err2, d1, d2 = dp5_step(
+                a1, a2, w1, w2, lane[F1 + j], lane[F2 + j], hs, rtol, atol, ca, cb, cc, cp, cq
+            )
+            ok = err2 <= 1.0
+            fac = step_factor(err2)
+            fac = fac if ok or fac < 1.0 else 1.0  # never grow right after a rejection
+            hn = hs * fac
+            lane[H + j] = h_max if hn > h_max else hn
+            lane[O1 + j] = a1
+            lane[O2 + j] = a2
+            lane[OQ1 + j] = w1
+            lane[OQ2 + j] = w2
+            lane[OT + j] = tj
+            lane[OH + j] = hs
+            lane[R51 + j] = d1
+            lane[R52 + j] = d2
+            near = (watch1 & _near(a1, n1, w1, m1, hs, angle)) | (
+                watch2 & _near(a2, n2, w2, m2, hs, angle)
+            )
+            lane[EVENT + j] = ok & near
+            lane[ENDED + j] = ok & last
+            lane[P1 + j] = n1 if ok else a1
+            lane[P2 + j] = n2 if ok else a2
+            lane[Q1 + j] = m1 if ok else w1
+            lane[Q2 + j] = m2 if ok else w2
+            lane[F1 + j] = g1 if ok else lane[F1 + j]
+            lane[F2 + j] = g2 if ok else lane[F2 + j]
+            lane[T + j] = (t_max if last else tj + hs) if ok else tj
+        # Scalar sweep: retire and refill.
+        for j in range(LANES):
+            i = point[j]
+            if i < 0:
+                continue
+            done = False
+            if lane[EVENT + j]:
+                frac = 2.0
+                if watch1:
+                    s1 = crossing(
+                        lane[O1 + j],
+                        lane[P1 + j],
+                        lane[OQ1 + j],
+                        lane[Q1 + j],
+                        lane[R51 + j],
+                        lane[OH + j],
+                        angle,
+                    )
+                    if s1 >= 0.0:
+                        frac = s1
+                if watch2:
+                    s2 = crossing(
+                        lane[O2 + j],
+                        lane[P2 + j],
+                        lane[OQ2 + j],
+                        lane[Q2 + j],
+                        lane[R52 + j],
+                        lane[OH + j],
+                        angle,
+                    )
+                    if 0.0 <= s2 < frac:
+                        frac = s2
+                if frac <= 1.0:
+                    out[i] = lane[OT + j] + frac * lane[OH + j]
+                    done = True
+            if not done and lane[ENDED + j]:
+                out[i] = np.inf
+                done = True
+            if done:
+                if taken < n:
+                    _load(lane, point, j, taken, theta1, theta2, h0, coeffs)
+                    taken += 1
+                else:
+                    point[j] = -1
+                    for field in range(P1, H + 1, LANES):
+                        lane[field + j] = 0.0
+                    active -= 1
+
+
+@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+def _load(lane, point, j, i, theta1, theta2, h0, coeffs):
+    # A fresh point in lane j: at rest at its starting angles, time 0, the first trial step.
+    ca, cb, cc, cp, cq = coeffs
+    a1, a2 = accelerations(theta1[i], theta2[i], 0.0, 0.0, ca, cb, cc, cp, cq)
+    lane[P1 + j] = theta1[i]
+    lane[P2 + j] = theta2[i]
+    lane[Q1 + j] = 0.0
+    lane[Q2 + j] = 0.0
+    lane[F1 + j] = a1
+    lane[F2 + j] = a2
+    lane[T + j] = 0.0
+    lane[H + j] = h0
+    point[j] = i
