@@ -16,7 +16,6 @@ from datetime import datetime
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
 from rich.console import Console
 
@@ -53,6 +52,10 @@ Workers = Annotated[
 ]
 
 
+# Seconds to wait for a scheduler before giving up (distributed retries refused connections).
+CONNECT_TIMEOUT_S = 10
+
+
 class _Failure(Exception):
     """A run that failed for a reason outside the config: exit status 1."""
 
@@ -68,7 +71,7 @@ def _error(message: str) -> None:
 
 def _cluster_settings(job: Job, scheduler: str | None, workers: int | None) -> Cluster:
     if scheduler is not None and workers is not None:
-        raise click.UsageError("give either --scheduler or --workers, not both")
+        raise typer.BadParameter("give either --scheduler or --workers, not both")
     if scheduler is not None:
         return Cluster(scheduler=scheduler)
     if workers is not None:
@@ -86,7 +89,7 @@ def _client(cluster: Cluster) -> Iterator[object | None]:
 
     if cluster.scheduler is not None:
         try:
-            client = Client(cluster.scheduler, timeout=10)
+            client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError) as exc:
             raise _Failure(f"cannot reach the scheduler at {cluster.scheduler} ({exc})") from None
         with client:
@@ -154,7 +157,7 @@ def run(
     jobs = [load_job(path) for path in configs]  # every config is checked before any runs
     if store is not None:
         if len(jobs) != 1:
-            raise click.UsageError("--store takes exactly one CONFIG")
+            raise typer.BadParameter("--store takes exactly one CONFIG", param_hint="--store")
         jobs = [jobs[0].model_copy(update={"store": store.resolve()})]
     _run_jobs(jobs, _cluster_settings(jobs[0], scheduler, workers))
 
@@ -239,10 +242,11 @@ def main(argv: list[str] | None = None) -> int:
     except _Failure as exc:
         _error(str(exc))
         return 1
-    except click.ClickException as exc:
-        exc.show()
+    except typer.TyperException as exc:  # usage errors from typer's parser, exit status 2
+        show = getattr(exc, "show", None)
+        show() if show is not None else _error(exc.format_message())
         return exc.exit_code
-    except click.exceptions.Abort:
+    except typer.Abort:
         _error("aborted")
         return 130
     return result if isinstance(result, int) else 0
