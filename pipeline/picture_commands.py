@@ -32,7 +32,8 @@ from pipeline.render import (
     write_png,
 )
 
-console = Console(highlight=False)
+console = Console(highlight=False, soft_wrap=True)
+error_console = Console(highlight=False, soft_wrap=True, stderr=True)
 
 DEFAULT_SIZES = [512, 1024, 2048]
 
@@ -62,7 +63,7 @@ def _errors() -> Iterator[None]:
     try:
         yield
     except (CommandError, StoreError, ValueError, FileNotFoundError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
+        error_console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None
 
 
