@@ -1,0 +1,121 @@
+"""The multiscale pyramid in the store and the XYZ tile tree."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from hypothesis import given
+from hypothesis import strategies as st
+from PIL import Image
+
+from pipeline.config import load_job
+from pipeline.pyramid import (
+    max_zoom,
+    open_levels,
+    plan_levels,
+    plan_tiles,
+    write_pyramid,
+    write_tiles,
+)
+from pipeline.render import Frame, Window, open_map, read_map_info, render_frame
+from pipeline.scheduler import run_job
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    job = load_job(
+        {
+            "physics": {"model": "point"},
+            "flip": {"t_max": 6.0},
+            "grid": {"theta1": ["-pi", "pi"], "theta2": ["-pi", "pi"], "resolution": [64, 64]},
+            "store": str(tmp_path_factory.mktemp("pyramid") / "map.zarr"),
+            "cluster": {"workers": 0},
+        }
+    )
+    run_job(job)
+    write_pyramid(job.store, tile=16)
+    return job.store
+
+
+@given(rows=st.integers(1, 5000), cols=st.integers(1, 5000), tile=st.integers(1, 512))
+def test_levels_halve_rounding_up_until_one_tile_holds_the_map(
+    rows: int, cols: int, tile: int
+) -> None:
+    shapes = plan_levels((rows, cols), tile)
+    previous = (rows, cols)
+    for shape in shapes:
+        assert shape == (math.ceil(previous[0] / 2), math.ceil(previous[1] / 2))
+        assert max(previous) > tile  # a level is only made while the last did not fit
+        previous = shape
+    assert max(previous) <= tile
+
+
+@given(zoom=st.integers(0, 4))
+def test_tiles_of_a_zoom_cover_the_extent_without_overlap(zoom: int) -> None:
+    tiles = plan_tiles(Window((-np.pi, np.pi), (-np.pi, np.pi)), zoom)
+    assert len(tiles) == 4**zoom
+    area = sum(
+        (t.window.theta1[1] - t.window.theta1[0]) * (t.window.theta2[1] - t.window.theta2[0])
+        for t in tiles
+    )
+    assert area == pytest.approx((2 * np.pi) ** 2)
+    top_left = next(t for t in tiles if t.x == 0 and t.y == 0)
+    assert top_left.window.theta1[0] == -np.pi and top_left.window.theta2[1] == np.pi
+
+
+def test_levels_are_groups_readable_with_xarray_and_described(store: Path) -> None:
+    root = xr.open_zarr(store)
+    (multiscales,) = root.attrs["multiscales"]
+    paths = [d["path"] for d in multiscales["datasets"]]
+    assert paths == [".", "1", "2"]
+    for entry in multiscales["datasets"][1:]:
+        level = xr.open_zarr(store, group=entry["path"])
+        assert level["flip_time"].dims == ("theta2", "theta1")
+        assert list(level["flip_time"].shape) == entry["shape"]
+        assert level["flip_time"].dtype == np.float32
+    assert [d["shape"] for d in multiscales["datasets"]] == [[64, 64], [32, 32], [16, 16]]
+    assert "flip_time" in root and "1" not in root  # the root's own arrays stay as they were
+
+
+def test_level_cells_take_the_plurality_and_geometric_mean_of_their_block(store: Path) -> None:
+    flip_time = open_map(store)["flip_time"].values
+    level = xr.open_zarr(store, group="1")["flip_time"].values
+    blocks = flip_time.reshape(32, 2, 32, 2).transpose(0, 2, 1, 3).reshape(32, 32, 4)
+    finite = np.isfinite(blocks)
+    flipped = finite.sum(-1) > 2
+    assert np.all(np.isinf(level[finite.sum(-1) <= 2]))
+    logs = np.where(finite, np.log10(np.where(finite, blocks, 1.0)), 0.0)
+    geometric = 10 ** (logs.sum(-1) / np.maximum(finite.sum(-1), 1))
+    np.testing.assert_allclose(level[flipped], geometric[flipped], rtol=1e-5)
+
+
+def test_coarse_renders_from_a_level_match_renders_from_level_0(store: Path) -> None:
+    levels = open_levels(store)
+    info = read_map_info(levels[0])
+    frame = Frame(info.extent, 32, 32)
+    scale = info.colour_scale()
+    from_level = render_frame(levels, frame, info, scale).rgba
+    from_root = render_frame(levels[:1], frame, info, scale).rgba
+    # Identical but where float32 rounding of a level's mean moves a pixel one palette step.
+    assert np.mean(np.all(from_level == from_root, axis=-1)) > 0.97
+
+
+def test_xyz_tiles_are_256_px_pngs_in_z_x_y_folders(store: Path, tmp_path: Path) -> None:
+    levels = open_levels(store)
+    info = read_map_info(levels[0])
+    assert max_zoom(info.shape) == 0  # 64 cells fit one 256 px tile
+    count = write_tiles(levels, info, info.colour_scale(), tmp_path, zoom=2)
+    assert count == 1 + 4 + 16
+    files = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.png"))
+    assert len(files) == 21 and "2/3/3.png" in files and "0/0/0.png" in files
+    with Image.open(tmp_path / "0" / "0" / "0.png") as image:
+        assert image.size == (256, 256)
+        whole = np.asarray(image.convert("RGBA"))
+    # Tile (z=1, x=0, y=0) is the top-left quarter of the map: high θ2, low θ1.
+    with Image.open(tmp_path / "1" / "0" / "0.png") as image:
+        quarter = np.asarray(image.convert("RGBA"))
+    np.testing.assert_array_equal(quarter[::2, ::2], whole[:128, :128])
