@@ -2,8 +2,9 @@
 
 The step is written out on scalars so that a loop over structure-of-arrays lanes compiles to one
 SIMD body (no branches: selects only, and the polynomial sin/cos of `trig`). It returns, besides
-the new state, the squared RMS error norm and the coefficient that the dense output of the angles
-needs (Hairer's dopri5 continuous extension, order 4), so flips are located inside the step.
+the new state and its accelerations, the squared RMS error norm. Flips are located inside the
+step on a quintic Hermite interpolant of the angle (value, rate and acceleration at both ends, all
+known without extra evaluations), whose error is far below the step's own.
 """
 
 import math
@@ -29,14 +30,6 @@ E1, E3, E4, E5, E6, E7 = (
     22 / 525,
     -1 / 40,
 )
-# Dense output (Hairer, Norsett & Wanner, dopri5's `contd5`).
-D1 = -12715105075 / 11282082432
-D3 = 87487479700 / 32700410799
-D4 = -10690763975 / 1880347072
-D5 = 701980252875 / 199316789632
-D6 = -1453857185 / 822651844
-D7 = 69997945 / 33244736
-
 # The step-size controller needs err**(-1/5); pow does not vectorize without SVML, so it uses
 # err**(-1/4) from three square roots (err2 is the squared norm): a slightly bolder controller,
 # tamed by the safety factor.
@@ -58,8 +51,7 @@ def _scaled2(err, y0, y1, rtol, atol):
 def dp5_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     """One DP5(4) step from (th1, th2, w1, w2) with accelerations (f1, f2) at the start (FSAL).
 
-    Returns (th1, th2, w1, w2, f1, f2) at t + h, the squared RMS scaled error, and the dense-output
-    coefficients r5 of th1 and th2.
+    Returns (th1, th2, w1, w2, f1, f2) at t + h and the squared RMS scaled error.
     """
     # Stage 2
     x1 = p1 + h * (A21 * q1)
@@ -108,9 +100,7 @@ def dp5_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
         + _scaled2(e_q1, q1, m1, rtol, atol)
         + _scaled2(e_q2, q2, m2, rtol, atol)
     )
-    r5_1 = h * (D1 * q1 + D3 * v1_3 + D4 * v1_4 + D5 * v1_5 + D6 * v1_6 + D7 * m1)
-    r5_2 = h * (D1 * q2 + D3 * v2_3 + D4 * v2_4 + D5 * v2_5 + D6 * v2_6 + D7 * m2)
-    return n1, n2, m1, m2, g1_7, g2_7, err2, r5_1, r5_2
+    return n1, n2, m1, m2, g1_7, g2_7, err2
 
 
 @njit(inline="always", fastmath=FASTMATH, error_model="numpy", cache=True)
@@ -122,9 +112,18 @@ def step_factor(err2):
 
 
 @njit(inline="always", fastmath=FASTMATH, error_model="numpy", cache=True)
-def dense_angle(s, p0, p1, q0, q1, r5, h):
-    """An angle at fraction s in [0, 1] of a step, from its dense output (order 4)."""
-    r2 = p1 - p0
-    r3 = h * q0 - r2
-    r4 = r2 - h * q1 - r3
-    return p0 + s * (r2 + (1.0 - s) * (r3 + s * (r4 + (1.0 - s) * r5)))
+def dense_angle(s, p0, p1, q0, q1, a0, a1, h):
+    """An angle at fraction s in [0, 1] of a step of h seconds, by quintic Hermite interpolation.
+
+    p: angles (rad), q: rates (rad/s), a: accelerations (rad/s^2) at the two ends; the error is
+    O(h^6), below the DP5 step's own (tests/test_flips.py::test_agrees_with_scipy_dop853).
+    """
+    d = p1 - p0
+    u0 = h * q0
+    u1 = h * q1
+    v0 = h * h * a0
+    v1 = h * h * a1
+    c3 = 10.0 * d - 6.0 * u0 - 4.0 * u1 - 1.5 * v0 + 0.5 * v1
+    c4 = -15.0 * d + 8.0 * u0 + 7.0 * u1 + 1.5 * v0 - v1
+    c5 = 6.0 * d - 3.0 * u0 - 3.0 * u1 - 0.5 * v0 + 0.5 * v1
+    return p0 + s * (u0 + s * (0.5 * v0 + s * (c3 + s * (c4 + s * c5))))

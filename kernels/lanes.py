@@ -34,26 +34,26 @@ OQ1 = 10 * LANES
 OQ2 = 11 * LANES
 OT = 12 * LANES
 OH = 13 * LANES
-R51 = 14 * LANES
-R52 = 15 * LANES
+OF1 = 14 * LANES
+OF2 = 15 * LANES
 EVENT = 16 * LANES
 ENDED = 17 * LANES
 _FIELDS = 18
 
 
 @njit(fastmath=FASTMATH, error_model="numpy", cache=True)
-def _excess(s, p0, p1, q0, q1, r5, h, angle):
-    return abs(dense_angle(s, p0, p1, q0, q1, r5, h)) - angle
+def _excess(s, p0, p1, q0, q1, a0, a1, h, angle):
+    return abs(dense_angle(s, p0, p1, q0, q1, a0, a1, h)) - angle
 
 
 @njit(fastmath=FASTMATH, error_model="numpy", cache=True)
-def _bisect(lo, hi, p0, p1, q0, q1, r5, h, angle):
+def _bisect(lo, hi, p0, p1, q0, q1, a0, a1, h, angle):
     # Invariant: excess(lo) < 0 <= excess(hi); 60 halvings reach the limit of float64.
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
             break
-        if _excess(mid, p0, p1, q0, q1, r5, h, angle) >= 0.0:
+        if _excess(mid, p0, p1, q0, q1, a0, a1, h, angle) >= 0.0:
             hi = mid
         else:
             lo = mid
@@ -61,7 +61,7 @@ def _bisect(lo, hi, p0, p1, q0, q1, r5, h, angle):
 
 
 @njit(fastmath=FASTMATH, error_model="numpy", cache=True)
-def crossing(p0, p1, q0, q1, r5, h, angle):
+def crossing(p0, p1, q0, q1, a0, a1, h, angle):
     """First s in (0, 1] where |angle(s)| reaches `angle` within a step, or -1.0 if none.
 
     Scans the dense output, so a pendulum that pokes over the top and back inside one step is
@@ -72,9 +72,9 @@ def crossing(p0, p1, q0, q1, r5, h, angle):
     best_e = -np.inf
     for k in range(1, _SAMPLES + 1):
         s = k / _SAMPLES
-        e = abs(p1) - angle if k == _SAMPLES else _excess(s, p0, p1, q0, q1, r5, h, angle)
+        e = abs(p1) - angle if k == _SAMPLES else _excess(s, p0, p1, q0, q1, a0, a1, h, angle)
         if e >= 0.0:
-            return _bisect(prev, s, p0, p1, q0, q1, r5, h, angle)
+            return _bisect(prev, s, p0, p1, q0, q1, a0, a1, h, angle)
         if e > best_e:
             best_e = e
             best_s = s
@@ -87,13 +87,15 @@ def crossing(p0, p1, q0, q1, r5, h, angle):
     for _ in range(50):
         a = hi - _GOLDEN * (hi - lo)
         b = lo + _GOLDEN * (hi - lo)
-        if _excess(a, p0, p1, q0, q1, r5, h, angle) > _excess(b, p0, p1, q0, q1, r5, h, angle):
+        if _excess(a, p0, p1, q0, q1, a0, a1, h, angle) > _excess(
+            b, p0, p1, q0, q1, a0, a1, h, angle
+        ):
             hi = b
         else:
             lo = a
     top = 0.5 * (lo + hi)
-    if _excess(top, p0, p1, q0, q1, r5, h, angle) >= 0.0:
-        return _bisect(best_s - 1.0 / _SAMPLES, top, p0, p1, q0, q1, r5, h, angle)
+    if _excess(top, p0, p1, q0, q1, a0, a1, h, angle) >= 0.0:
+        return _bisect(best_s - 1.0 / _SAMPLES, top, p0, p1, q0, q1, a0, a1, h, angle)
     return -1.0
 
 
@@ -141,7 +143,7 @@ def flip_times_core(
             remaining = t_max - tj
             last = lane[H + j] >= remaining
             hs = remaining if last else lane[H + j]
-            n1, n2, m1, m2, g1, g2, err2, d1, d2 = dp5_step(
+            n1, n2, m1, m2, g1, g2, err2 = dp5_step(
                 a1, a2, w1, w2, lane[F1 + j], lane[F2 + j], hs, rtol, atol, ca, cb, cc, cp, cq
             )
             ok = err2 <= 1.0
@@ -155,8 +157,8 @@ def flip_times_core(
             lane[OQ2 + j] = w2
             lane[OT + j] = tj
             lane[OH + j] = hs
-            lane[R51 + j] = d1
-            lane[R52 + j] = d2
+            lane[OF1 + j] = lane[F1 + j]
+            lane[OF2 + j] = lane[F2 + j]
             near = (watch1 & _near(a1, n1, w1, m1, hs, angle)) | (
                 watch2 & _near(a2, n2, w2, m2, hs, angle)
             )
@@ -176,33 +178,24 @@ def flip_times_core(
                 continue
             done = False
             if lane[EVENT + j]:
-                frac = 2.0
+                frac = 2.0  # fraction of the step at the earliest flip; > 1: none
+                h = lane[OH + j]
                 if watch1:
                     s1 = crossing(
-                        lane[O1 + j],
-                        lane[P1 + j],
-                        lane[OQ1 + j],
-                        lane[Q1 + j],
-                        lane[R51 + j],
-                        lane[OH + j],
-                        angle,
-                    )
+                        lane[O1 + j], lane[P1 + j], lane[OQ1 + j], lane[Q1 + j],
+                        lane[OF1 + j], lane[F1 + j], h, angle,
+                    )  # fmt: skip
                     if s1 >= 0.0:
                         frac = s1
                 if watch2:
                     s2 = crossing(
-                        lane[O2 + j],
-                        lane[P2 + j],
-                        lane[OQ2 + j],
-                        lane[Q2 + j],
-                        lane[R52 + j],
-                        lane[OH + j],
-                        angle,
-                    )
+                        lane[O2 + j], lane[P2 + j], lane[OQ2 + j], lane[Q2 + j],
+                        lane[OF2 + j], lane[F2 + j], h, angle,
+                    )  # fmt: skip
                     if 0.0 <= s2 < frac:
                         frac = s2
                 if frac <= 1.0:
-                    out[i] = lane[OT + j] + frac * lane[OH + j]
+                    out[i] = lane[OT + j] + frac * h
                     done = True
             if not done and lane[ENDED + j]:
                 out[i] = np.inf

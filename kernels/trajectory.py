@@ -25,7 +25,7 @@ def simulate_core(theta1, theta2, times, out, coeffs, rtol, atol, h0, h_max):
                 # Land exactly on the requested time rather than interpolating to it.
                 last = h >= target - t
                 hs = target - t if last else h
-                n1, n2, m1, m2, g1, g2, err2, _, _ = dp5_step(
+                n1, n2, m1, m2, g1, g2, err2 = dp5_step(
                     p1, p2, q1, q2, f1, f2, hs, rtol, atol, ca, cb, cc, cp, cq
                 )
                 fac = step_factor(err2)

@@ -1,0 +1,174 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from naive import scipy_flip
+
+import kernels
+from kernels.dynamics import coefficients
+from kernels.flips import time_scale
+from kernels.lanes import LANES, crossing, flip_times_core
+
+SEED = dict(model="point", g=9.81, length=1.0, mass=1.0)
+start = st.floats(min_value=-3.1, max_value=3.1)
+starts = st.lists(st.tuples(start, start), min_size=1, max_size=3 * LANES)
+
+CASES = {
+    # name: (physics and flip rule, scipy's watched indices)
+    "point-second": (dict(SEED, pendulum="second", t_max=8.0), (1,)),
+    "point-first": (dict(SEED, pendulum="first", t_max=8.0), (0,)),
+    "point-either": (dict(SEED, pendulum="either", t_max=8.0), (0, 1)),
+    "rod-either": (dict(model="rod", g=1.0, length=1.0, pendulum="either", t_max=25.0), (0, 1)),
+    "rod-second": (dict(model="rod", g=1.0, length=1.0, pendulum="second", t_max=25.0), (1,)),
+    "point-second-2pi": (
+        dict(SEED, pendulum="second", t_max=10.0, flip_angle=2 * math.pi),
+        (1,),
+    ),
+    "unequal-second": (dict(SEED, mass2=0.5, length2=0.7, pendulum="second", t_max=8.0), (1,)),
+}
+
+
+def _physics(kw):
+    return {k: kw[k] for k in ("model", "g", "length", "mass", "mass2", "length2") if k in kw}
+
+
+def _outside_island(kw, n, seed):
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(-math.pi, math.pi, (2, 8 * n))
+    keep = ~kernels.never_flips(a, b, pendulum=kw["pendulum"], **_physics(kw))
+    return a[keep][:n], b[keep][:n]
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_agrees_with_scipy_dop853(case):
+    kw, watch = CASES[case]
+    a, b = _outside_island(kw, 8, seed=len(case))
+    got = kernels.flip_times(a, b, **kw)
+    c = coefficients(**_physics(kw))
+    angle = kw.get("flip_angle", math.pi)
+    checked = 0
+    for i in range(a.size):
+        ref, y12 = scipy_flip(a[i], b[i], c, kw["t_max"], watch, angle)
+        tight, y13 = scipy_flip(a[i], b[i], c, kw["t_max"], watch, angle, 1e-13, 1e-14)
+        if np.isinf(ref) != np.isinf(tight) or np.max(np.abs(y12 - y13)) > 1e-6:
+            continue  # chaos-limited: the reference itself is not sure
+        checked += 1
+        if math.isinf(ref):
+            assert math.isinf(got[i]), (a[i], b[i])
+        else:
+            # Well-conditioned flips are located far better than the 0.01 s bar.
+            assert got[i] == pytest.approx(ref, abs=1e-5), (a[i], b[i])
+    assert checked >= 6
+
+
+@settings(max_examples=25, deadline=None)
+@given(starts)
+def test_mirror_symmetry_is_bit_exact(points):
+    a, b = np.array(points).T
+    kw = dict(SEED, t_max=6.0)
+    # Separate calls, so the wrapper's own mirror de-duplication cannot make this trivial.
+    np.testing.assert_array_equal(kernels.flip_times(-a, -b, **kw), kernels.flip_times(a, b, **kw))
+
+
+@settings(max_examples=25, deadline=None)
+@given(starts, st.randoms(use_true_random=False))
+def test_result_is_independent_of_batch(points, rnd):
+    a, b = np.array(points).T
+    kw = dict(SEED, t_max=6.0, pendulum="either")
+    whole = kernels.flip_times(a, b, **kw)
+    order = list(range(a.size))
+    rnd.shuffle(order)
+    shuffled = kernels.flip_times(a[order], b[order], **kw)
+    np.testing.assert_array_equal(shuffled, whole[order])
+    alone = rnd.randrange(a.size)
+    np.testing.assert_array_equal(
+        kernels.flip_times(a[alone : alone + 1], b[alone : alone + 1], **kw),
+        whole[alone : alone + 1],
+    )
+
+
+@settings(max_examples=20, deadline=None)
+@given(starts, st.sampled_from(["point", "rod"]))
+def test_either_is_the_earlier_of_first_and_second(points, model):
+    a, b = np.array(points).T
+    kw = dict(model=model, g=9.81, length=1.0, t_max=6.0)
+    first = kernels.flip_times(a, b, pendulum="first", **kw)
+    second = kernels.flip_times(a, b, pendulum="second", **kw)
+    np.testing.assert_array_equal(
+        kernels.flip_times(a, b, pendulum="either", **kw), np.minimum(first, second)
+    )
+
+
+@settings(max_examples=20, deadline=None)
+@given(starts)
+def test_a_full_turn_comes_after_passing_the_top(points):
+    a, b = np.array(points).T
+    over = kernels.flip_times(a, b, **SEED, t_max=8.0)
+    turn = kernels.flip_times(a, b, **SEED, t_max=8.0, flip_angle=2 * math.pi)
+    assert np.all(turn >= over)
+    assert np.all(np.isinf(over) <= np.isinf(turn))
+
+
+@pytest.mark.parametrize("model", ["point", "rod"])
+@pytest.mark.parametrize("pendulum", ["second", "first", "either"])
+def test_island_points_never_flip_when_integrated(model, pendulum):
+    # Bypass the wrapper's island shortcut: integrate island points near the boundary and check
+    # that the dynamics (not the shortcut) keeps them from flipping.
+    kw = dict(model=model, g=9.81, length=1.0, mass=1.0)
+    rng = np.random.default_rng(3)
+    a, b = rng.uniform(-math.pi, math.pi, (2, 40000))
+    inside = kernels.never_flips(a, b, pendulum=pendulum, **kw)
+    c = coefficients(**kw)
+    level = c[3] * np.cos(a) + c[4] * np.cos(b)
+    bound = c[3] - c[4] if pendulum != "first" else c[4] - c[3]
+    near = inside & (level - bound < 0.05 * c[3])
+    a, b = a[near][:LANES], b[near][:LANES]
+    assert a.size == LANES
+    out = np.empty(a.size)
+    tau = time_scale(c)
+    watch1, watch2 = pendulum != "second", pendulum != "first"
+    flip_times_core(a, b, out, c, 25.0, watch1, watch2, math.pi, 1e-9, 1e-9, 1e-2 * tau, 0.25 * tau)
+    assert np.all(np.isinf(out))
+
+
+def test_grazing_flip_inside_a_step():
+    # theta(t) = top - k (t - tm)^2 pokes over pi by 1e-5 rad in the middle of one step of
+    # h = 0.1 s while both ends are 0.025 rad below: the step's ends alone would miss it.
+    h, k, tm = 0.1, 10.0, 0.05
+    top = math.pi + 1e-5
+    p0 = p1 = top - k * tm**2
+    s = crossing(p0, p1, 2 * k * tm, -2 * k * tm, -2 * k, -2 * k, h, math.pi)
+    assert s * h == pytest.approx(tm - math.sqrt(1e-5 / k), abs=1e-12)
+    # ...and a turn just below the top is not a flip.
+    assert crossing(p0 - 2e-5, p1 - 2e-5, 2 * k * tm, -2 * k * tm, -2 * k, -2 * k, h, math.pi) == -1
+
+
+def test_already_over_flips_at_zero_and_island_is_inf():
+    t = kernels.flip_times(np.array([0.1, 0.0, 3.0]), np.array([math.pi, 0.2, 0.1]), **SEED)
+    assert t[0] == 0.0
+    assert math.isinf(t[1])
+    assert 0 < t[2] < 25
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        (dict(theta1=[0.1, 0.2], theta2=[0.1]), "theta1, theta2"),
+        (dict(theta1=[np.nan], theta2=[0.1]), "theta1"),
+        (dict(theta1=[0.1], theta2=[np.inf]), "theta2"),
+        (dict(theta1=[[0.1]], theta2=[[0.1]]), "theta1"),
+        (dict(t_max=0.0), "t_max"),
+        (dict(t_max=-1.0), "t_max"),
+        (dict(model="spring"), "model"),
+        (dict(pendulum="third"), "pendulum"),
+        (dict(flip_angle=-1.0), "flip_angle"),
+        (dict(rtol=0.0), "rtol"),
+        (dict(g=-9.81), "g"),
+    ],
+)
+def test_bad_arguments_raise_value_error_naming_them(kwargs, field):
+    args = {"theta1": [0.5], "theta2": [2.0], **kwargs}
+    with pytest.raises(ValueError, match=f"^{field}"):
+        kernels.flip_times(args.pop("theta1"), args.pop("theta2"), **args)
