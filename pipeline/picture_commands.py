@@ -141,6 +141,8 @@ def render(
         sizes = list(size or ([] if label else DEFAULT_SIZES))
         shape = cells["flip_time"].shape
         frames = [Frame(window, *fit_size(shape, s)) for s in sizes if s < max(shape)]
+        for skipped in sorted({s for s in sizes if s >= max(shape)}):
+            console.print(f"size {skipped}: not below the {max(shape)} cells in view; see native")
         if native or label:
             frames.append(Frame(window, *fit_size(shape, None)))
         folder = _default_out(store, out)

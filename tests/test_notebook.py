@@ -1,0 +1,65 @@
+"""scripts/explore.ipynb runs top to bottom on a real (tiny) store."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from pipeline.config import load_job
+from pipeline.scheduler import run_job
+
+NOTEBOOK = Path(__file__).parents[1] / "scripts" / "explore.ipynb"
+
+
+@pytest.fixture
+def kernel_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
+    """A kernelspec for this very interpreter, so the notebook sees the venv's packages."""
+    folder = tmp_path / "jupyter" / "kernels" / "dpfractal-test"
+    folder.mkdir(parents=True)
+    spec = {
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "dpfractal test",
+        "language": "python",
+    }
+    (folder / "kernel.json").write_text(json.dumps(spec))
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
+    # Kernel runtime files (connection files) go under tmp_path too.
+    monkeypatch.setenv("JUPYTER_RUNTIME_DIR", str(tmp_path / "runtime"))
+    return "dpfractal-test"
+
+
+def test_explore_notebook_executes_top_to_bottom(
+    tmp_path: Path, kernel_name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    job = load_job(
+        {
+            "physics": {"model": "point"},
+            "flip": {"t_max": 5.0},
+            "grid": {"theta1": ["-pi", "pi"], "theta2": ["-pi", "pi"], "resolution": [40, 40]},
+            "store": str(tmp_path / "map.zarr"),
+            "cluster": {"workers": 0},
+            "zooms": {"upper-bud": {"theta1": [1.1, 2.2], "theta2": [0.8, 1.7]}},
+        }
+    )
+    run_job(job)
+    monkeypatch.setenv("DPFRACTAL_STORE", str(job.store))
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend shows figures
+    notebook = nbformat.read(NOTEBOOK, as_version=4)
+    client = NotebookClient(
+        notebook,
+        kernel_name=kernel_name,
+        timeout=120,
+        resources={"metadata": {"path": str(tmp_path)}},
+    )
+    client.execute()
+    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) >= 3  # the datashader render, the dpfractal render, the histogram
+    text = "".join(o.get("text", "") for o in outputs)
+    assert "upper-bud: theta1 in [1.1, 2.2]" in text
