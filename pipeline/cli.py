@@ -14,7 +14,7 @@ import time
 from collections.abc import Iterator
 from datetime import datetime
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -22,10 +22,13 @@ from rich.console import Console
 from pipeline import picture_commands
 from pipeline.config import Cluster, ConfigError, Job, load_job
 from pipeline.progress import RichProgress
-from pipeline.scheduler import RunSummary, plan_job, run_job, submit_job
+from pipeline.scheduler import RunSummary, TaskFailed, plan_job, run_job, submit_job
 from pipeline.store import StoreError, is_locked, last_advanced, saved_job
 
-__all__ = ["app", "main"]
+if TYPE_CHECKING:
+    from distributed import LocalCluster
+
+__all__ = ["app", "local_cluster", "main"]
 
 logger = logging.getLogger(__name__)
 
@@ -79,13 +82,29 @@ def _cluster_settings(job: Job, scheduler: str | None, workers: int | None) -> C
     return job.cluster
 
 
+def local_cluster(workers: int) -> LocalCluster:
+    """A LocalCluster of single-threaded worker processes, without a dashboard."""
+    from distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        # The scheduler serves its HTTP routes even without a dashboard, by default on 8787,
+        # and warns when that port is taken; a free port on loopback avoids both.
+        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+        silence_logs=logging.WARNING,
+    )
+
+
 @contextlib.contextmanager
 def _client(cluster: Cluster) -> Iterator[object | None]:
     """A dask client for the settings: None (in-process), a LocalCluster's, or a scheduler's."""
     if cluster.scheduler is None and cluster.workers == 0:
         yield None
         return
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if cluster.scheduler is not None:
         try:
@@ -96,16 +115,7 @@ def _client(cluster: Cluster) -> Iterator[object | None]:
             yield client
         return
     start = time.perf_counter()
-    with (
-        LocalCluster(
-            n_workers=cluster.workers or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.WARNING,
-        ) as local,
-        Client(local) as client,
-    ):
+    with local_cluster(cluster.workers or 1) as local, Client(local) as client:
         logger.info(
             "local cluster of %d workers up in %.1f s", cluster.workers, time.perf_counter() - start
         )
@@ -151,8 +161,7 @@ def run(
 ) -> None:
     """Compute each job into its zarr store, resuming a store made by the same job.
 
-    All jobs run on one cluster: the --scheduler/--workers options, else the first job's
-    cluster section.
+    All jobs run on one cluster: that of --scheduler or --workers, else the first job's.
     """
     jobs = [load_job(path) for path in configs]  # every config is checked before any runs
     if store is not None:
@@ -239,8 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, StoreError) as exc:
         _error(str(exc))
         return 2
-    except _Failure as exc:
-        _error(str(exc))
+    except (_Failure, TaskFailed) as exc:
+        _error(f"{exc}; finished tiles are kept, rerun to continue")
         return 1
     except typer.TyperException as exc:  # usage errors from typer's parser, exit status 2
         show = getattr(exc, "show", None)

@@ -30,6 +30,7 @@ from pipeline.tiling import Task, centres, pending_tiles, plan_tasks, plan_tiles
 __all__ = [
     "Progress",
     "RunSummary",
+    "TaskFailed",
     "TaskStats",
     "compute_task",
     "plan_job",
@@ -39,6 +40,10 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+
+class TaskFailed(RuntimeError):
+    """A tile task raised; the message names the tile and the error."""
 
 
 @dataclass(frozen=True)
@@ -125,16 +130,21 @@ def run_tasks(
     results = []
     if client is None:
         for task in tasks:
-            results.append(compute_task(task, job))
+            try:
+                results.append(compute_task(task, job))
+            except Exception as exc:
+                raise TaskFailed(f"tile {task.tile.row, task.tile.col} failed: {exc}") from exc
             if progress is not None:
                 progress.advance(results[-1])
         return results
-    futures = client.map(
-        compute_task, tasks, job=job, key=[_task_key(job, task) for task in tasks], pure=False
-    )
+    keys = [_task_key(job, task) for task in tasks]
+    futures = client.map(compute_task, tasks, job=job, key=keys, pure=False)
     try:
         for future in as_completed(futures):
-            results.append(future.result())
+            try:
+                results.append(future.result())
+            except Exception as exc:
+                raise TaskFailed(f"task {future.key} failed: {exc}") from exc
             future.release()
             if progress is not None:
                 progress.advance(results[-1])

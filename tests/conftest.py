@@ -91,6 +91,8 @@ class DaskCluster:
             "--port",
             "0",
             "--no-dashboard",
+            "--dashboard-address",
+            "127.0.0.1:0",  # its HTTP routes run even without a dashboard; keep off port 8787
             "--scheduler-file",
             str(self.scheduler_file),
         )

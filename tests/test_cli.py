@@ -210,3 +210,17 @@ def test_quickstart_under_a_minute(tmp_path: Path) -> None:
     assert main(["run", str(REPO / "configs" / "quickstart.yaml"), "--store", str(store)]) == 0
     assert time.perf_counter() - start < 45
     assert store_arrays(store)[1].all()
+
+
+def test_failing_task_exits_1(write_config, tmp_path: Path, capsys) -> None:
+    config = write_config()
+    assert main(["run", str(config)]) == 0
+    store = tmp_path / "job.zarr"
+    for array in ("flip_time", "status"):
+        shutil.rmtree(store / array / "c")
+    (store / "flip_time" / "c").write_text("not a folder")  # every tile write now fails
+    assert main(["run", str(config)]) == 1
+    err = capsys.readouterr().err
+    assert "failed" in err and "rerun to continue" in err and "Traceback" not in err
+    (store / "flip_time" / "c").unlink()
+    assert main(["run", str(config)]) == 0

@@ -15,6 +15,7 @@ import xarray as xr
 from conftest import DaskCluster, chunk_bytes, store_arrays, tiny_config, wait_for
 
 import kernels
+from pipeline.cli import local_cluster
 from pipeline.config import load_job
 from pipeline.scheduler import RunSummary, run_job
 from pipeline.store import STATUS_CANNOT_FLIP, STATUS_FLIPPED, STATUS_NO_FLIP, done_tiles
@@ -120,20 +121,12 @@ def test_cluster_gives_the_same_bytes_with_a_worker_killed(
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_local_cluster_worker_counts(tmp_path: Path, workers: int) -> None:
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     reference = _job(tmp_path / "serial.zarr", tile=[16, 8])
     run_job(reference)
     job = reference.model_copy(update={"store": tmp_path / "local.zarr"})
-    with (
-        LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            dashboard_address=None,
-            processes=True,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with local_cluster(workers) as cluster, Client(cluster) as client:
         summary = run_job(job, client)
     assert summary.workers == workers
     assert chunk_bytes(job.store) == chunk_bytes(reference.store)
