@@ -155,16 +155,18 @@ def _driver(config: Path) -> subprocess.Popen[bytes]:
 
 
 def test_driver_killed_and_resumed(write_config, tmp_path: Path) -> None:
-    grid = {"resolution": [128, 128], "tile": 8}
+    grid = {"resolution": [128, 128], "tile": 16}
     reference = write_config("reference", grid=grid, flip={"t_max": 10.0})
     assert main(["run", str(reference)]) == 0
     config = write_config("killed", grid=grid, flip={"t_max": 10.0})
     job = load_job(config)
     plan = plan_tiles(job.grid)
     driver = _driver(config)
-    wait_for(lambda: (job.store / "status" / "c").exists(), 60, "the first tile")
-    os.kill(driver.pid, signal.SIGKILL)
-    driver.wait()
+    try:
+        wait_for(lambda: (job.store / "status" / "c").exists(), 60, "the first tile")
+    finally:
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait()
     done = done_tiles(job.store, plan)
     assert 0 < len(done) < len(plan), "kill the driver mid-run"
     assert main(["run", str(config)]) == 0
