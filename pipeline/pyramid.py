@@ -28,6 +28,7 @@ from pipeline.render import (
     Window,
     aggregate_map,
     open_map,
+    preload,
     read_map_info,
     render_frame,
     write_png,
@@ -169,13 +170,13 @@ def write_tiles(
     """Write the XYZ tree `{z}/{x}/{y}.png` (256 px) for zooms 0..zoom; returns the tile count."""
     out = Path(out)
     zoom = max_zoom(info.shape) if zoom is None else zoom
-    count = 0
-    for z in range(zoom + 1):
-        for tile in plan_tiles(info.extent, z):
-            frame = Frame(tile.window, TILE_PX, TILE_PX)
-            picture = render_frame(levels, frame, info, scale, island=island)
-            write_png(picture.rgba, out / str(tile.z) / str(tile.x) / f"{tile.y}.png")
-            count += 1
-            if progress is not None:
-                progress(count)
-    return count
+    tiles = [tile for z in range(zoom + 1) for tile in plan_tiles(info.extent, z)]
+    frames = [Frame(tile.window, TILE_PX, TILE_PX) for tile in tiles]
+    # Each level is read from the store once, not once per tile.
+    levels = preload(levels, frames)
+    for count, (tile, frame) in enumerate(zip(tiles, frames, strict=True), start=1):
+        picture = render_frame(levels, frame, info, scale, island=island)
+        write_png(picture.rgba, out / str(tile.z) / str(tile.x) / f"{tile.y}.png")
+        if progress is not None:
+            progress(count)
+    return len(tiles)

@@ -185,11 +185,17 @@ def fit_size(cells: tuple[int, int], size: int | None) -> tuple[int, int]:
     return max(1, round(cols * scale)), max(1, round(rows * scale))
 
 
+def _cells_in(centres: npt.NDArray[np.floating], low: float, high: float) -> int:
+    # Centres ascend: count those in [low, high] by bisection, without touching the data.
+    return int(np.searchsorted(centres, high, "right") - np.searchsorted(centres, low, "left"))
+
+
 def choose_level(levels: list[xr.Dataset], frame: Frame) -> xr.Dataset:
     """The coarsest level with at least one cell per pixel over the frame's window."""
     for level in reversed(levels):
-        cells = window_cells(level, frame.window)["flip_time"].shape
-        if cells[1] >= frame.width and cells[0] >= frame.height:
+        cols = _cells_in(level["theta1"].values, *frame.window.theta1)
+        rows = _cells_in(level["theta2"].values, *frame.window.theta2)
+        if cols >= frame.width and rows >= frame.height:
             return level
     return levels[0]
 
