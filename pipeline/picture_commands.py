@@ -10,7 +10,7 @@ import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -21,7 +21,6 @@ from pipeline.legend import write_legend
 from pipeline.render import (
     Frame,
     MapInfo,
-    StoreError,
     Window,
     cells_window,
     fit_size,
@@ -31,6 +30,11 @@ from pipeline.render import (
     window_cells,
     write_png,
 )
+from pipeline.store import StoreError
+
+if TYPE_CHECKING:
+    from pipeline.config import Job
+    from pipeline.scheduler import RunSummary
 
 console = Console(highlight=False, soft_wrap=True)
 error_console = Console(highlight=False, soft_wrap=True, stderr=True)
@@ -62,6 +66,8 @@ class CommandError(Exception):
 def _errors() -> Iterator[None]:
     try:
         yield
+    # ValueError covers ConfigError and bad windows; StoreError also covers StoreLocked,
+    # StoreMismatch and render's own (a subclass).
     except (CommandError, StoreError, ValueError, FileNotFoundError) as exc:
         error_console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None
@@ -332,13 +338,18 @@ def zoom(
     store: StoreArg,
     name: Annotated[str, typer.Argument(help="A zoom window named in the store's job.")],
     resolution: Annotated[int, typer.Option(help="Cells along θ1 of the new map.")] = 512,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            min=0, help="Local worker processes; 0 computes here (default: the job's setting)."
+        ),
+    ] = None,
     scheme: SchemeOpt = "log",
     island: IslandOpt = False,
     out: OutOpt = None,
 ) -> None:
     """Compute a zoom window afresh at a new resolution (its own store), then render it."""
     from pipeline.config import load_job
-    from pipeline.scheduler import run_job
     from pipeline.store import saved_job
 
     with _errors():
@@ -364,9 +375,24 @@ def zoom(
         config["zooms"] = {}
         zoom_job = load_job(config)
         console.print(f"computing {resolution} x {rows} cells of {name!r} into {zoom_job.store}")
-        summary = run_job(zoom_job, client=None)
+        n_workers = workers if workers is not None else (zoom_job.cluster.workers or 0)
+        summary = _run_locally(zoom_job, n_workers)
         console.print(f"computed {summary.computed} cells in {summary.wall_s:.1f} s")
     render(zoom_job.store, out=out or _default_out(store, None), scheme=scheme, island=island)
+
+
+def _run_locally(job: Job, workers: int) -> RunSummary:
+    """Run a job in this process (workers 0) or on a LocalCluster made by the CLI's factory."""
+    from pipeline.scheduler import run_job
+
+    if workers == 0:
+        return run_job(job, client=None)
+    from distributed import Client
+
+    from pipeline.cli import local_cluster  # here, not at the top: cli imports this module
+
+    with local_cluster(workers) as cluster, Client(cluster) as client:
+        return run_job(job, client=client)
 
 
 def register(app: typer.Typer) -> None:

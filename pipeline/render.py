@@ -23,6 +23,7 @@ import numpy.typing as npt
 import xarray as xr
 from PIL import Image
 
+from pipeline import store as pipeline_store
 from pipeline.colours import (
     NO_FLIP,
     PENDING,
@@ -41,7 +42,7 @@ ISLAND_RGBA = (0, 230, 255, 255)  # cyan: in none of the palettes, visible on bl
 MAX_IN_MEMORY_CELLS = 2**27
 
 
-class StoreError(ValueError):
+class StoreError(pipeline_store.StoreError):
     """A path that is not a readable flip-time store."""
 
 

@@ -126,6 +126,7 @@ def test_render_reports_the_fraction_not_computed(store: Path, tmp_path: Path) -
         (["evolution", "{absent}"], "no such store"),
         (["pyramid", "{absent}"], "no such store"),
         (["zoom", "{store}", "nowhere"], "no zoom 'nowhere'"),
+        (["zoom", "{absent}", "bud"], "no such store"),
         (["energetics", "--model", "spring"], "--model"),
         (["perturbation", "--epsilon", "0"], "--epsilon"),
     ],
