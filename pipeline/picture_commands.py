@@ -383,16 +383,18 @@ def zoom(
 
 def _run_locally(job: Job, workers: int) -> RunSummary:
     """Run a job in this process (workers 0) or on a LocalCluster made by the CLI's factory."""
+    from pipeline.progress import RichProgress
     from pipeline.scheduler import run_job
 
-    if workers == 0:
-        return run_job(job, client=None)
-    from distributed import Client
+    with RichProgress(job.store.name, console=console) as progress:
+        if workers == 0:
+            return run_job(job, client=None, progress=progress)
+        from distributed import Client
 
-    from pipeline.cli import local_cluster  # here, not at the top: cli imports this module
+        from pipeline.cli import local_cluster  # here, not at the top: cli imports this module
 
-    with local_cluster(workers) as cluster, Client(cluster) as client:
-        return run_job(job, client=client)
+        with local_cluster(workers) as cluster, Client(cluster) as client:
+            return run_job(job, client=client, progress=progress)
 
 
 def register(app: typer.Typer) -> None:

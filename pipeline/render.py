@@ -308,6 +308,13 @@ def render_frame(
 ) -> Picture:
     """Render one frame from the best of a store's pyramid levels (level 0 first)."""
     level = choose_level(levels, frame)
+    log.debug(
+        "frame %dx%d of %s from a level of %s cells",
+        frame.width,
+        frame.height,
+        frame.window,
+        level["flip_time"].shape,
+    )
     classes, u = aggregate_map(level["flip_time"], frame, scale)
     rgba = shade_classes(classes, u, scale)
     if island:
