@@ -22,8 +22,9 @@ from rich.console import Console
 from pipeline import picture_commands
 from pipeline.config import Cluster, ConfigError, Job, load_job
 from pipeline.progress import RichProgress
-from pipeline.scheduler import RunSummary, TaskFailed, plan_job, run_job, submit_job
-from pipeline.store import StoreError, is_locked, last_advanced, saved_job
+from pipeline.scheduler import RunSummary, TaskFailed, run_job, submit_job
+from pipeline.store import StoreError, done_tiles, is_locked, last_advanced, saved_job
+from pipeline.tiling import plan_tiles
 
 if TYPE_CHECKING:
     from distributed import LocalCluster
@@ -54,6 +55,9 @@ Workers = Annotated[
     ),
 ]
 
+
+# A store without a driver whose last tile landed this recently (s) is taken as running.
+_RECENT_S = 120
 
 # Seconds to wait for a scheduler before giving up (distributed retries refused connections).
 CONNECT_TIMEOUT_S = 10
@@ -186,31 +190,31 @@ def resume(
 def status(store: Annotated[Path, typer.Argument(help="A store made by `dpfractal run`.")]) -> None:
     """Show tiles and points done, whether a driver is running, and when it last advanced."""
     job = saved_job(store)
-    tiles_total, tiles_done, tasks = plan_job(job)
+    plan = plan_tiles(job.grid)
+    done = done_tiles(job.store, plan)
     n_rows, n_cols = job.grid.shape
-    points_left = sum(task.points for task in tasks)
-    points_total = n_rows * n_cols
-    if tiles_done == tiles_total:
+    points_total, points_done = n_rows * n_cols, sum(tile.size for tile in done)
+    advanced = last_advanced(job.store)
+    ago = None if advanced is None else (datetime.now().astimezone() - advanced).total_seconds()
+    if len(done) == len(plan):
         state = "complete"
     elif is_locked(job.store):
         state = "running (a driver holds the store)"
+    elif ago is not None and ago < _RECENT_S:
+        state = "incomplete, no driver; tiles landed recently, so a submitted job may be running"
     else:
-        state = "incomplete (no driver holds the store; a submitted job may still be running)"
-    advanced = last_advanced(job.store)
-    if advanced is None:
-        when = "never"
-    else:
-        ago = (datetime.now().astimezone() - advanced).total_seconds()
-        when = f"{advanced:%Y-%m-%d %H:%M:%S} ({ago:.0f} s ago)"
+        state = "incomplete, no driver (`dpfractal resume STORE` continues it)"
+    when = "never" if advanced is None else f"{advanced:%Y-%m-%d %H:%M:%S} ({ago:.0f} s ago)"
     console = _console()
     console.print(f"store: {job.store}")
     console.print(
         f"job: {n_cols} x {n_rows} cells, {job.flip.pendulum} pendulum, t_max {job.flip.t_max} s,"
         f" hash {job.result_hash()[:12]}"
     )
-    console.print(f"tiles: {tiles_done} / {tiles_total} done ({tiles_done / tiles_total:.1%})")
-    done = points_total - points_left
-    console.print(f"points: {done:,} / {points_total:,} done ({done / points_total:.1%})")
+    console.print(f"tiles: {len(done)} / {len(plan)} done ({len(done) / len(plan):.1%})")
+    console.print(
+        f"points: {points_done:,} / {points_total:,} done ({points_done / points_total:.1%})"
+    )
     console.print(f"state: {state}")
     console.print(f"last advanced: {when}")
 

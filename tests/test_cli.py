@@ -55,7 +55,9 @@ def test_run_status_rerun(write_config, tmp_path: Path, capsys: pytest.CaptureFi
     assert "nothing to do" in capsys.readouterr().out
 
 
-def test_resume_continues_a_partial_store(write_config, tmp_path: Path) -> None:
+def test_resume_continues_a_partial_store(
+    write_config, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     store = tmp_path / "job.zarr"
     assert main(["run", str(write_config())]) == 0
     complete = chunk_bytes(store)
@@ -63,7 +65,13 @@ def test_resume_continues_a_partial_store(write_config, tmp_path: Path) -> None:
     shutil.rmtree(store / "status" / "c" / "0")
     shutil.rmtree(store / "flip_time" / "c" / "3")
     shutil.rmtree(store / "status" / "c" / "3")
+    capsys.readouterr()
     assert main(["status", str(store)]) == 0
+    out = capsys.readouterr().out
+    assert "tiles: 8 / 16 done" in out and "state: incomplete, no driver" in out
+    with lock_store(store):
+        assert main(["status", str(store)]) == 0
+    assert "state: running (a driver holds the store)" in capsys.readouterr().out
     assert main(["resume", str(store)]) == 0
     assert chunk_bytes(store) == complete
 
