@@ -303,7 +303,9 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
     if not isinstance(data, Mapping):
         raise ConfigError("config: must be a mapping of sections (physics, flip, grid, ...)")
     data = dict(data)
-    if isinstance(data.get("store"), str) and data["store"].strip():
+    if isinstance(data.get("store"), Path) or (
+        isinstance(data.get("store"), str) and data["store"].strip()
+    ):
         data["store"] = (folder / data["store"]).resolve()
     elif "store" in data:
         raise ConfigError("store: must be a non-empty path string")
