@@ -56,7 +56,8 @@ def test_store_resolves_against_the_config_folder(tmp_path: Path) -> None:
     path.write_text(yaml.safe_dump(tiny_config(store="../out/job.zarr")))
     assert load_job(path).store == tmp_path / "out" / "job.zarr"
     assert load_job(tiny_config(store="a.zarr"), base_dir=folder).store == folder / "a.zarr"
-    assert load_job(tiny_config(store=Path("b.zarr")), base_dir=folder).store == folder / "b.zarr"
+    as_path = tiny_config(store="x") | {"store": Path("b.zarr")}
+    assert load_job(as_path, base_dir=folder).store == folder / "b.zarr"
 
 
 def test_job_is_frozen(tmp_path: Path) -> None:
