@@ -81,6 +81,7 @@ def _progress() -> Progress:
         TimeElapsedColumn(),
         console=console,
         transient=True,
+        disable=not console.is_terminal,
     )
 
 
@@ -142,35 +143,51 @@ def render(
         levels, info = _open(store)
         scale = _scale(info, scheme, cmap, span)
         window, label = _choose_window(info, zoom, theta1, theta2)
-        cells = window_cells(levels[0], window) if window is not None else levels[0]
-        window = cells_window(cells) if window is not None else info.extent
-        sizes = list(size or ([] if label else DEFAULT_SIZES))
-        shape = cells["flip_time"].shape
-        frames = [Frame(window, *fit_size(shape, s)) for s in sizes if s < max(shape)]
-        for skipped in sorted({s for s in sizes if s >= max(shape)}):
-            console.print(f"size {skipped}: not below the {max(shape)} cells in view; see native")
-        if native or label:
-            frames.append(Frame(window, *fit_size(shape, None)))
-        folder = _default_out(store, out)
-        stem = Path(store).resolve().name.removesuffix(".zarr")
-        tag = f"-{label}" if label else ""
-        frames = list(dict.fromkeys(frames))  # sizes that round alike are made once
-        levels = preload(levels, frames)
-        with _progress() as progress:
-            task = progress.add_task("rendering", total=len(frames))
-            for frame in frames:  # sizes that round alike are made once
-                picture = render_frame(levels, frame, info, scale, island=island)
-                name = f"{stem}{tag}-{scheme}-{frame.width}x{frame.height}.png"
-                path = write_png(picture.rgba, folder / name)
-                progress.advance(task)
-                console.print(
-                    f"wrote {path}  ({picture.pending_pixels:.1%} of pixels not computed)"
-                )
-        legend = write_legend(scale, info.t_max, folder / f"{stem}-legend-{scheme}.png")
-        console.print(f"wrote {legend}")
-        # Level 0 is in memory when a frame needed it: this reads nothing more then.
-        pending = float(window_cells(levels[0], window)["flip_time"].isnull().mean())
-        console.print(f"{pending:.2%} of the cells in view are not computed yet (shown grey)")
+        # A window renders at full stored resolution unless sizes are asked for.
+        sizes = list(size) if size else ([] if label else DEFAULT_SIZES)
+        _write_renders(
+            store, levels, info, scale, out, sizes, native or bool(label), island, window, label
+        )
+
+
+def _write_renders(
+    store: Path,
+    levels: list,
+    info: MapInfo,
+    scale: ColourScale,
+    out: Path | None,
+    sizes: list[int],
+    native: bool,
+    island: bool,
+    window: Window | None = None,
+    label: str | None = None,
+) -> None:
+    cells = window_cells(levels[0], window) if window is not None else levels[0]
+    window = cells_window(cells) if window is not None else info.extent
+    shape = cells["flip_time"].shape
+    frames = [Frame(window, *fit_size(shape, s)) for s in sizes if s < max(shape)]
+    for skipped in sorted({s for s in sizes if s >= max(shape)}):
+        console.print(f"size {skipped}: not below the {max(shape)} cells in view; see native")
+    if native:
+        frames.append(Frame(window, *fit_size(shape, None)))
+    frames = list(dict.fromkeys(frames))  # sizes that round alike are made once
+    folder = _default_out(store, out)
+    stem = Path(store).resolve().name.removesuffix(".zarr")
+    tag = f"-{label}" if label else ""
+    levels = preload(levels, frames)
+    with _progress() as progress:
+        task = progress.add_task("rendering", total=len(frames))
+        for frame in frames:
+            picture = render_frame(levels, frame, info, scale, island=island)
+            name = f"{stem}{tag}-{scale.scheme}-{frame.width}x{frame.height}.png"
+            path = write_png(picture.rgba, folder / name)
+            progress.advance(task)
+            console.print(f"wrote {path}  ({picture.pending_pixels:.1%} of pixels not computed)")
+    legend = write_legend(scale, info.t_max, folder / f"{stem}-legend-{scale.scheme}.png")
+    console.print(f"wrote {legend}")
+    # Level 0 is in memory when a frame needed it: this reads nothing more then.
+    pending = float(window_cells(levels[0], window)["flip_time"].isnull().mean())
+    console.print(f"{pending:.2%} of the cells in view are not computed yet (shown grey)")
 
 
 def _choose_window(
@@ -378,7 +395,11 @@ def zoom(
         n_workers = workers if workers is not None else (zoom_job.cluster.workers or 0)
         summary = _run_locally(zoom_job, n_workers)
         console.print(f"computed {summary.computed} cells in {summary.wall_s:.1f} s")
-    render(zoom_job.store, out=out or _default_out(store, None), scheme=scheme, island=island)
+        levels, info = _open(zoom_job.store)
+        scale = _scale(info, scheme, "bmy", None)
+        _write_renders(
+            zoom_job.store, levels, info, scale, _default_out(store, out), [], True, island
+        )
 
 
 def _run_locally(job: Job, workers: int) -> RunSummary:
