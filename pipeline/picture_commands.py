@@ -394,7 +394,10 @@ def zoom(
         console.print(f"computing {resolution} x {rows} cells of {name!r} into {zoom_job.store}")
         n_workers = workers if workers is not None else (zoom_job.cluster.workers or 0)
         summary = _run_locally(zoom_job, n_workers)
-        console.print(f"computed {summary.computed} cells in {summary.wall_s:.1f} s")
+        if summary.tasks == 0:
+            console.print(f"{zoom_job.store} was already complete")
+        else:
+            console.print(f"computed {summary.computed:,} cells in {summary.wall_s:.1f} s")
         levels, info = _open(zoom_job.store)
         scale = _scale(info, scheme, "bmy", None)
         _write_renders(
