@@ -3,9 +3,13 @@
 Pure functions of arrays and scalars; nothing here imports dask, zarr, yaml or `pipeline`.
 """
 
-from .dynamics import MODELS, coefficients
-from .flips import PENDULUMS, energy, flip_times, never_flips
-from .trajectory import simulate
+from .simd import prefer_full_width
+
+prefer_full_width()
+
+from .dynamics import MODELS, coefficients  # noqa: E402
+from .flips import PENDULUMS, energy, flip_times, never_flips  # noqa: E402
+from .trajectory import simulate  # noqa: E402
 
 KERNEL_VERSION = "1.0.0"
 

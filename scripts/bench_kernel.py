@@ -2,8 +2,9 @@
 
 The points are a mirror-symmetric sub-grid of the seed map (point masses, second pendulum,
 t_max = 25 s, 3162 x 3162 cell centres over [-pi, pi]^2, every `stride`-th cell), island
-included, so the mix of cheap and expensive points is the full map's. Machines here are shared
-and noisy: compare the ratios, not the absolute figures.
+included, so the mix of cheap and expensive points is the full map's. Times are CPU seconds of
+this single-threaded process (points/s per core), which other load on a shared machine disturbs
+less than wall time; still, compare the ratios, not the absolute figures.
 
     python scripts/bench_kernel.py [--stride 17] [--scipy 100]
 """
@@ -21,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from naive import loop_flip_times, rk4_flip_times, scipy_flip  # noqa: E402
 
 import kernels  # noqa: E402
+from kernels.lanes import flip_times_core  # noqa: E402
 
 SEED = dict(model="point", g=9.81, length=1.0, mass=1.0, t_max=25.0, pendulum="second")
 N = 3162
@@ -39,9 +41,9 @@ def seed_subgrid(stride: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def timed(fn, *args, **kw):
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     out = fn(*args, **kw)
-    return out, time.perf_counter() - t0
+    return out, time.process_time() - t0
 
 
 def main() -> None:
@@ -62,6 +64,14 @@ def main() -> None:
 
     got, t_kernel = timed(kernels.flip_times, a, b, **SEED)
     rate = {"kernel (lanes, SIMD, island + mirror skipped)": a.size / t_kernel}
+    # The same lanes without the wrapper's shortcuts: every point integrated.
+    every = np.empty(a.size)
+    tau = math.sqrt(coeffs[2] / coeffs[4])
+    _, t_core = timed(
+        flip_times_core, a, b, every, coeffs, t_max, False, True, angle, rtol, rtol,
+        1e-2 * tau, 0.25 * tau,
+    )  # fmt: skip
+    rate["kernel lanes only (every point integrated)"] = a.size / t_core
 
     # The per-point loops take a random sample of the same points (they have no shortcuts, so
     # a sample's rate is the whole grid's rate).
@@ -74,10 +84,10 @@ def main() -> None:
     _, t_rk4 = timed(rk4_flip_times, a[pick], b[pick], coeffs, t_max, False, True, angle, 0.002)
     rate["plain per-point numba loop, RK4 dt = 0.002 s"] = pick.size / t_rk4
     few = pick[: args.scipy]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for i in few:
         scipy_flip(a[i], b[i], coeffs, t_max, (1,), angle, rtol, rtol, max_step=np.inf)
-    rate["scipy DOP853, rtol 1e-9 (sample)"] = few.size / (time.perf_counter() - t0)
+    rate["scipy DOP853, rtol 1e-9 (sample)"] = few.size / (time.process_time() - t0)
 
     both = np.isinf(loop) == np.isinf(got[pick])
     close = np.isinf(loop) | (np.abs(loop - np.where(np.isinf(got[pick]), 0, got[pick])) < 0.01)
