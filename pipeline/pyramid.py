@@ -33,6 +33,7 @@ from pipeline.render import (
     render_frame,
     write_png,
 )
+from pipeline.store import last_advanced
 
 log = logging.getLogger(__name__)
 
@@ -114,6 +115,8 @@ def write_pyramid(
     """
     path = Path(path)
     root = open_map(path)
+    # When the map last changed: a render ignores a pyramid older than its map.
+    advanced = last_advanced(path)
     info = read_map_info(root)
     shapes = plan_levels(info.shape, tile)
     datasets = [{"path": ".", "level": 0, "shape": list(info.shape)}]
@@ -139,6 +142,7 @@ def write_pyramid(
                 {"name": "theta1", "type": "space", "unit": "radian"},
             ],
             "datasets": datasets,
+            "map_last_advanced": None if advanced is None else advanced.isoformat(),
         }
     ]
     with warnings.catch_warnings():
@@ -150,10 +154,22 @@ def write_pyramid(
 
 
 def open_levels(path: str | Path) -> list[xr.Dataset]:
-    """The store's pyramid, level 0 (the root) first; only the root if no pyramid was written."""
+    """The store's pyramid, level 0 (the root) first.
+
+    Only the root when no pyramid was written, or when the map gained tiles since (a warning).
+    """
     root = open_map(path)
+    (multiscales,) = root.attrs.get("multiscales") or [{}]
+    if not multiscales:
+        return [root]
+    advanced = last_advanced(path)
+    if advanced is not None and multiscales.get("map_last_advanced") != advanced.isoformat():
+        log.warning(
+            "%s: the pyramid predates the map's last tiles; rerun `dpfractal pyramid`", path
+        )
+        return [root]
     levels = [root]
-    for entry in (root.attrs.get("multiscales") or [{}])[0].get("datasets", [])[1:]:
+    for entry in multiscales.get("datasets", [])[1:]:
         levels.append(xr.open_zarr(path, group=entry["path"], consolidated=None))
     return levels
 
@@ -179,4 +195,28 @@ def write_tiles(
         write_png(picture.rgba, out / str(tile.z) / str(tile.x) / f"{tile.y}.png")
         if progress is not None:
             progress(count)
+    write_viewer(out, zoom)
     return len(tiles)
+
+
+_VIEWER = """<!doctype html>
+<html><head><meta charset="utf-8"><title>dpfractal tiles</title>
+<link rel="stylesheet" href="https://unpkg.com/leaflet@1.9.4/dist/leaflet.css">
+<script src="https://unpkg.com/leaflet@1.9.4/dist/leaflet.js"></script>
+<style>html, body, #map {{ height: 100%; margin: 0; background: #000; }}</style>
+</head><body><div id="map"></div><script>
+// The map is one 256-unit square in Leaflet's flat CRS (no geography): theta1 across, theta2 up.
+const map = L.map("map", {{ crs: L.CRS.Simple, minZoom: 0, maxZoom: {max_zoom} + 3 }});
+L.tileLayer("{{z}}/{{x}}/{{y}}.png", {{
+  tileSize: 256, maxNativeZoom: {max_zoom}, noWrap: true, bounds: [[-256, 0], [0, 256]],
+}}).addTo(map);
+map.fitBounds([[-256, 0], [0, 256]]);
+</script></body></html>
+"""
+
+
+def write_viewer(out: str | Path, zoom: int) -> Path:
+    """A one-page Leaflet viewer (loads Leaflet from unpkg) beside the tile tree."""
+    path = Path(out) / "index.html"
+    path.write_text(_VIEWER.format(max_zoom=zoom))
+    return path

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
+import zarr
 from hypothesis import given
 from hypothesis import strategies as st
 from PIL import Image
@@ -112,6 +114,7 @@ def test_xyz_tiles_are_256_px_pngs_in_z_x_y_folders(store: Path, tmp_path: Path)
     assert count == 1 + 4 + 16
     files = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.png"))
     assert len(files) == 21 and "2/3/3.png" in files and "0/0/0.png" in files
+    assert "maxNativeZoom: 2" in (tmp_path / "index.html").read_text()
     with Image.open(tmp_path / "0" / "0" / "0.png") as image:
         assert image.size == (256, 256)
         whole = np.asarray(image.convert("RGBA"))
@@ -119,3 +122,14 @@ def test_xyz_tiles_are_256_px_pngs_in_z_x_y_folders(store: Path, tmp_path: Path)
     with Image.open(tmp_path / "1" / "0" / "0.png") as image:
         quarter = np.asarray(image.convert("RGBA"))
     np.testing.assert_array_equal(quarter[::2, ::2], whole[:128, :128])
+
+
+def test_a_pyramid_older_than_its_map_is_not_used(store: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "map.zarr"
+    shutil.copytree(store, copy)
+    assert len(open_levels(copy)) == 3
+    status = zarr.open_array(copy / "status", mode="r+")
+    status[:16, :16] = status[:16, :16]  # the pipeline finishing (or redoing) a tile
+    assert len(open_levels(copy)) == 1
+    write_pyramid(copy, tile=16)
+    assert len(open_levels(copy)) == 3
