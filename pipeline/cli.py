@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import sys
 import time
 from collections.abc import Iterator
 from datetime import datetime
@@ -30,8 +31,6 @@ if TYPE_CHECKING:
     from distributed import LocalCluster
 
 __all__ = ["app", "local_cluster", "main"]
-
-logger = logging.getLogger(__name__)
 
 app = typer.Typer(
     name="dpfractal",
@@ -86,20 +85,44 @@ def _cluster_settings(job: Job, scheduler: str | None, workers: int | None) -> C
     return job.cluster
 
 
+@contextlib.contextmanager
+def _spawn_without_main_script() -> Iterator[None]:
+    """Keep spawned workers from re-running the `dpfractal` script's imports.
+
+    multiprocessing's spawn re-executes a script `__main__` in every child; for the console
+    script that imports this module and the picture commands (datashader, matplotlib), seconds
+    per worker on 2 cores. Workers need only `pipeline.scheduler`, imported by name.
+    """
+    main_module = sys.modules.get("__main__")
+    path = getattr(main_module, "__file__", None)
+    if main_module is None or path is None or getattr(main_module, "__spec__", None) is not None:
+        yield  # `python -m ...` or an interactive session: nothing is re-executed by path
+        return
+    del main_module.__file__
+    try:
+        yield
+    finally:
+        main_module.__file__ = path
+
+
 def local_cluster(workers: int) -> LocalCluster:
     """A LocalCluster of single-threaded worker processes, without a dashboard."""
     from distributed import LocalCluster
 
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        # The scheduler serves its HTTP routes even without a dashboard, by default on 8787,
-        # and warns when that port is taken; a free port on loopback avoids both.
-        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-        silence_logs=logging.WARNING,
-    )
+    with _spawn_without_main_script():
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            # The scheduler serves its HTTP routes even without a dashboard, by default on
+            # 8787, and warns when that port is taken; a free port on loopback avoids both.
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            # Import the task code (numba kernels included) while the cluster starts, not
+            # inside the first task's timing.
+            preload=["pipeline.scheduler"],
+            silence_logs=logging.WARNING,
+        )
 
 
 @contextlib.contextmanager
@@ -120,8 +143,9 @@ def _client(cluster: Cluster) -> Iterator[object | None]:
         return
     start = time.perf_counter()
     with local_cluster(cluster.workers or 1) as local, Client(local) as client:
-        logger.info(
-            "local cluster of %d workers up in %.1f s", cluster.workers, time.perf_counter() - start
+        _console().print(
+            f"local cluster: {cluster.workers} worker processes up in "
+            f"{time.perf_counter() - start:.1f} s"
         )
         yield client
 

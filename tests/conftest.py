@@ -131,15 +131,11 @@ class DaskCluster:
             client.wait_for_workers(n, timeout=timeout)
 
     def close(self) -> None:
-        for process in reversed(self.processes):
-            if process.poll() is None:
-                os.killpg(process.pid, signal.SIGTERM)
+        # SIGKILL: a graceful close makes workers wait on a scheduler that is closing too.
         for process in self.processes:
-            try:
-                process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
+            if process.poll() is None:
                 os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
+            process.wait()
 
 
 @pytest.fixture
