@@ -7,6 +7,7 @@ here, one after another (tests, small zooms).
 from __future__ import annotations
 
 import functools
+import hashlib
 import logging
 import time
 from collections.abc import Sequence
@@ -119,8 +120,10 @@ def compute_task(task: Task, job: Job) -> TaskStats:
 
 
 def _task_key(job: Job, task: Task) -> str:
-    # Deterministic keys: the same tile of the same job submitted twice runs once on a cluster.
-    return f"dpfractal-tile-{job.result_hash()[:12]}-{task.tile.row}-{task.tile.col}"
+    # Deterministic keys: the same tile of one store submitted twice runs once on a cluster,
+    # while the same job aimed at two stores stays two sets of tasks.
+    store = hashlib.sha256(f"{job.store}:{job.result_hash()}".encode()).hexdigest()[:12]
+    return f"dpfractal-tile-{store}-{task.tile.row}-{task.tile.col}"
 
 
 def run_tasks(
