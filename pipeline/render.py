@@ -42,6 +42,25 @@ ISLAND_RGBA = (0, 230, 255, 255)  # cyan: in none of the palettes, visible on bl
 MAX_IN_MEMORY_CELLS = 2**27
 
 
+def _cache_datashader_kernels() -> None:
+    # datashader jit-compiles its resampling kernels afresh in every process: about 5 s of
+    # CPU, a sixth of `dpfractal render`'s 30 s budget (issue 5). numba's on-disk cache
+    # (Dispatcher.enable_caching, invalidated when datashader's source changes) keeps them.
+    from datashader import resampling
+    from numba.core.dispatcher import Dispatcher
+
+    for name in ("_downsample_2d_mean", "_upsample_2d_nearest", "_get_dimensions"):
+        kernel = getattr(resampling, name, None)
+        if isinstance(kernel, Dispatcher):
+            try:
+                kernel.enable_caching()
+            except RuntimeError as exc:  # no writable cache folder: compile each time
+                log.debug("cannot cache datashader's %s: %s", name, exc)
+
+
+_cache_datashader_kernels()
+
+
 class StoreError(pipeline_store.StoreError):
     """A path that is not a readable flip-time store."""
 
