@@ -11,8 +11,8 @@ from .lanes import flip_times_core
 PENDULUMS = ("second", "first", "either")
 
 # Defaults that meet the accuracy bar (README, "Accuracy"; scripts/check_accuracy.py measures it).
-DEFAULT_RTOL = 1e-9
-DEFAULT_ATOL = 1e-9
+DEFAULT_RTOL = 5e-10
+DEFAULT_ATOL = 5e-10
 
 
 def as_angles(theta1, theta2) -> tuple[np.ndarray, np.ndarray]:

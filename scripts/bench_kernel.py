@@ -87,7 +87,7 @@ def main() -> None:
     t0 = time.process_time()
     for i in few:
         scipy_flip(a[i], b[i], coeffs, t_max, (1,), angle, rtol, rtol, max_step=np.inf)
-    rate["scipy DOP853, rtol 1e-9 (sample)"] = few.size / (time.process_time() - t0)
+    rate[f"scipy DOP853, rtol {rtol:g} (sample)"] = few.size / (time.process_time() - t0)
 
     both = np.isinf(loop) == np.isinf(got[pick])
     close = np.isinf(loop) | (np.abs(loop - np.where(np.isinf(got[pick]), 0, got[pick])) < 0.01)

@@ -8,7 +8,7 @@ from naive import scipy_flip
 
 import kernels
 from kernels.dynamics import coefficients
-from kernels.flips import time_scale
+from kernels.flips import DEFAULT_ATOL, DEFAULT_RTOL, time_scale
 from kernels.lanes import LANES, crossing, flip_times_core
 
 SEED = dict(model="point", g=9.81, length=1.0, mass=1.0)
@@ -129,7 +129,20 @@ def test_island_points_never_flip_when_integrated(model, pendulum):
     out = np.empty(a.size)
     tau = time_scale(c)
     watch1, watch2 = pendulum != "second", pendulum != "first"
-    flip_times_core(a, b, out, c, 25.0, watch1, watch2, math.pi, 1e-9, 1e-9, 1e-2 * tau, 0.25 * tau)
+    flip_times_core(
+        a,
+        b,
+        out,
+        c,
+        25.0,
+        watch1,
+        watch2,
+        math.pi,
+        DEFAULT_RTOL,
+        DEFAULT_ATOL,
+        1e-2 * tau,
+        0.25 * tau,
+    )
     assert np.all(np.isinf(out))
 
 
