@@ -152,7 +152,10 @@ def plot_divergence(divergence: Divergence, physics: Mapping[str, Any], path: st
     return path
 
 
-def _arm_points(states: npt.NDArray, physics: Mapping[str, Any], centre: float, px_per_m: float):
+def _arm_points(
+    states: npt.NDArray[np.float64], physics: Mapping[str, Any], centre: float, px_per_m: float
+) -> list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]:
+    """Image (x, y) over time of the two joints' ends: elbow, then tip."""
     l1 = float(physics.get("length", 1.0))
     l2 = float(physics.get("length2") or l1)
     th1, th2 = states[..., 0], states[..., 1]

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
+import xarray as xr
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -106,7 +107,7 @@ def _default_out(store: Path, out: Path | None) -> Path:
     return out if out is not None else store.resolve().parent / "renders"
 
 
-def _open(store: Path) -> tuple[list, MapInfo]:
+def _open(store: Path) -> tuple[list[xr.Dataset], MapInfo]:
     from pipeline.pyramid import open_levels
 
     levels = open_levels(store)
@@ -152,7 +153,7 @@ def render(
 
 def _write_renders(
     store: Path,
-    levels: list,
+    levels: list[xr.Dataset],
     info: MapInfo,
     scale: ColourScale,
     out: Path | None,
