@@ -13,28 +13,19 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
-import xarray as xr
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from pipeline.colours import SCHEMES, ColourScale
-from pipeline.legend import write_legend
-from pipeline.render import (
-    Frame,
-    MapInfo,
-    Window,
-    cells_window,
-    fit_size,
-    preload,
-    read_map_info,
-    render_frame,
-    window_cells,
-    write_png,
-)
 from pipeline.store import StoreError
 
+# datashader, xarray, dask.array and matplotlib cost seconds to import: they are imported inside
+# the commands that draw, so `dpfractal run` and `status` start without them.
 if TYPE_CHECKING:
+    import xarray as xr
+
+    from pipeline.colours import ColourScale
     from pipeline.config import Job
+    from pipeline.render import MapInfo, Window
     from pipeline.scheduler import RunSummary
 
 console = Console(highlight=False, soft_wrap=True)
@@ -87,6 +78,8 @@ def _progress() -> Progress:
 
 
 def _scale(info: MapInfo, scheme: str, cmap: str, span: tuple[float, float] | None) -> ColourScale:
+    from pipeline.colours import SCHEMES
+
     if scheme not in SCHEMES:
         raise CommandError(f"--scheme: expected one of {', '.join(SCHEMES)}, got {scheme!r}")
     if span is not None and None in span:  # typer gives (None, None) for an absent tuple
@@ -96,6 +89,7 @@ def _scale(info: MapInfo, scheme: str, cmap: str, span: tuple[float, float] | No
 
 def _parse_window(theta1: tuple[str, str], theta2: tuple[str, str]) -> Window:
     from pipeline.config import parse_angle
+    from pipeline.render import Window
 
     return Window(
         (parse_angle(theta1[0]), parse_angle(theta1[1])),
@@ -109,6 +103,7 @@ def _default_out(store: Path, out: Path | None) -> Path:
 
 def _open(store: Path) -> tuple[list[xr.Dataset], MapInfo]:
     from pipeline.pyramid import open_levels
+    from pipeline.render import read_map_info
 
     levels = open_levels(store)
     return levels, read_map_info(levels[0])
@@ -163,6 +158,17 @@ def _write_renders(
     window: Window | None = None,
     label: str | None = None,
 ) -> None:
+    from pipeline.legend import write_legend
+    from pipeline.render import (
+        Frame,
+        cells_window,
+        fit_size,
+        preload,
+        render_frame,
+        window_cells,
+        write_png,
+    )
+
     cells = window_cells(levels[0], window) if window is not None else levels[0]
     window = cells_window(cells) if window is not None else info.extent
     shape = cells["flip_time"].shape
@@ -332,7 +338,7 @@ def evolution(
 ) -> None:
     """Animate the map as the horizon grows, from the stored map alone (no integration)."""
     from pipeline.experiments import evolution_frames, write_gif
-    from pipeline.render import aggregate_map, choose_level
+    from pipeline.render import Frame, aggregate_map, choose_level, fit_size
 
     with _errors():
         if frames < 1:
