@@ -11,7 +11,9 @@ from .dynamics import MODELS, coefficients  # noqa: E402
 from .flips import PENDULUMS, energy, flip_times, never_flips  # noqa: E402
 from .trajectory import simulate  # noqa: E402
 
-KERNEL_VERSION = "1.0.0"
+# Bump whenever any result can change (a default tolerance, the method, the flip location):
+# stores record it, and a store made by another version is not resumed.
+KERNEL_VERSION = "1.1.0"
 
 __all__ = [
     "KERNEL_VERSION",
