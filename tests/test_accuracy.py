@@ -1,6 +1,6 @@
 """The accuracy bar of the kernel issue, on many random points: slow (minutes of scipy).
 
-    pytest -m slow tests/test_accuracy.py
+pytest -m slow tests/test_accuracy.py
 """
 
 import sys
