@@ -8,18 +8,19 @@ from .simd import prefer_full_width
 prefer_full_width()
 
 from .dynamics import MODELS, coefficients  # noqa: E402
-from .flips import PENDULUMS, energy, flip_times, never_flips  # noqa: E402
+from .flips import PENDULUMS, default_tolerance, energy, flip_times, never_flips  # noqa: E402
 from .trajectory import simulate  # noqa: E402
 
 # Bump whenever any result can change (a default tolerance, the method, the flip location):
 # stores record it, and a store made by another version is not resumed.
-KERNEL_VERSION = "1.1.0"
+KERNEL_VERSION = "1.2.0"
 
 __all__ = [
     "KERNEL_VERSION",
     "MODELS",
     "PENDULUMS",
     "coefficients",
+    "default_tolerance",
     "energy",
     "flip_times",
     "never_flips",

@@ -10,12 +10,24 @@ from .lanes import flip_times_core
 
 PENDULUMS = ("second", "first", "either")
 
-# Defaults that meet the accuracy bar (README, "Accuracy"; scripts/check_accuracy.py measures it).
-DEFAULT_RTOL = 5e-10
-DEFAULT_ATOL = 5e-10
+# Default rtol = atol per watched pendulum: the loosest round values that meet the accuracy bar
+# (README, "Accuracy"; measured by scripts/check_accuracy.py against scipy's DOP853). The first
+# pendulum's flip is far more sensitive to integration error than the second's: at 5e-10 the
+# second agreed on 1974/1974 well-conditioned seed points, the first on only 683/687.
+DEFAULT_TOLERANCE = {"second": 5e-10, "first": 2e-11, "either": 2e-11}
+# For whole trajectories (simulate): energy drifts well under 1e-6 m g l over 25 s at this.
+TRAJECTORY_TOLERANCE = 5e-10
 
 
-def as_angles(theta1, theta2) -> tuple[np.ndarray, np.ndarray]:
+def default_tolerance(pendulum: str) -> float:
+    """The default rtol (= atol) of `flip_times` for a flip rule."""
+    _watched(pendulum)
+    return DEFAULT_TOLERANCE[pendulum]
+
+
+def as_angles(
+    theta1: npt.ArrayLike, theta2: npt.ArrayLike
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Two equal-length 1-D float64 arrays of finite angles (rad), or ValueError."""
     a = np.ascontiguousarray(theta1, dtype=np.float64)
     b = np.ascontiguousarray(theta2, dtype=np.float64)
@@ -104,16 +116,19 @@ def flip_times(
     flip_angle: float = math.pi,
     length2: float | None = None,
     mass2: float | None = None,
-    rtol: float = DEFAULT_RTOL,
-    atol: float = DEFAULT_ATOL,
+    rtol: float | None = None,
+    atol: float | None = None,
 ) -> npt.NDArray[np.float64]:
     """Time (s) of the first flip from rest at each (theta1, theta2) in rad; inf if none by t_max.
 
     A flip is |theta_k| reaching `flip_angle` (pi: over the top; 2 pi: a full turn) for the
-    watched pendulum(s) k. Starts already at or past the angle flip at t = 0.
+    watched pendulum(s) k. Starts already at or past the angle flip at t = 0. rtol and atol
+    default to `default_tolerance(pendulum)`.
     """
     a, b = as_angles(theta1, theta2)
     watch1, watch2 = _watched(pendulum)
+    rtol = default_tolerance(pendulum) if rtol is None else rtol
+    atol = default_tolerance(pendulum) if atol is None else atol
     coeffs = coefficients(model, g, length, mass, length2, mass2)
     for name, value in (("t_max", t_max), ("flip_angle", flip_angle), ("rtol", rtol)):
         if not (math.isfinite(value) and value > 0):

@@ -5,7 +5,7 @@ import numpy.typing as npt
 from numba import njit
 
 from .dynamics import accelerations, coefficients
-from .flips import DEFAULT_ATOL, DEFAULT_RTOL, as_angles, time_scale
+from .flips import TRAJECTORY_TOLERANCE, as_angles, time_scale
 from .integrators import dp5_step, step_factor
 from .trig import FASTMATH
 
@@ -53,8 +53,8 @@ def simulate(
     mass: float = 1.0,
     length2: float | None = None,
     mass2: float | None = None,
-    rtol: float = DEFAULT_RTOL,
-    atol: float = DEFAULT_ATOL,
+    rtol: float = TRAJECTORY_TOLERANCE,
+    atol: float = TRAJECTORY_TOLERANCE,
 ) -> npt.NDArray[np.float64]:
     """States from rest, shape (points, times, 4): th1, th2 (rad), w1, w2 (rad/s), never wrapped."""
     a, b = as_angles(np.atleast_1d(theta1), np.atleast_1d(theta2))

@@ -28,6 +28,8 @@ from pydantic import (
     model_validator,
 )
 
+import kernels
+
 __all__ = [
     "ConfigError",
     "Job",
@@ -176,8 +178,13 @@ class Integrator(_Model):
     rtol: Tolerance | None = None
     atol: Tolerance | None = None
 
-    def kernel_kwargs(self) -> dict[str, float]:
-        return {k: v for k, v in self.model_dump().items() if v is not None}
+    def effective(self, pendulum: str) -> dict[str, float]:
+        """The tolerances the kernel will use: the kernel's default for the flip rule if unset."""
+        default = kernels.default_tolerance(pendulum)
+        return {
+            "rtol": default if self.rtol is None else self.rtol,
+            "atol": default if self.atol is None else self.atol,
+        }
 
 
 class Cluster(_Model):
@@ -224,7 +231,9 @@ class Job(_Model):
             "physics": physics,
             "flip": self.flip.model_dump(mode="json"),
             "grid": grid,
-            "integrator": self.integrator.model_dump(mode="json"),
+            # The tolerances actually used, so a change of the kernel's defaults is a change
+            # of the result (a store made with other defaults is not resumed).
+            "integrator": self.integrator.effective(self.flip.pendulum),
         }
 
     def result_hash(self) -> str:
@@ -242,7 +251,7 @@ class Job(_Model):
             "pendulum": self.flip.pendulum,
             "flip_angle": self.flip.angle,
         }
-        return kwargs | self.integrator.kernel_kwargs()
+        return kwargs | self.integrator.effective(self.flip.pendulum)
 
     def island_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for `kernels.never_flips` (everything but the angles)."""

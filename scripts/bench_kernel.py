@@ -55,7 +55,7 @@ def main() -> None:
     a, b = seed_subgrid(args.stride)
     coeffs = kernels.coefficients("point", 9.81, 1.0, 1.0)
     angle, t_max = math.pi, SEED["t_max"]
-    rtol = kernels.flips.DEFAULT_RTOL
+    rtol = kernels.default_tolerance("second")
 
     # Compile everything first; compilation is not throughput.
     kernels.flip_times(a[:4], b[:4], **SEED)

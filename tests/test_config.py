@@ -12,6 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
+import kernels
 from pipeline.config import ConfigError, load_job, parse_angle
 
 BAD_CONFIGS = Path(__file__).with_name("bad_configs")
@@ -96,6 +97,15 @@ def test_hash_follows_result_settings(tmp_path: Path) -> None:
     assert base not in hashes and len(hashes) == len(different)
 
 
+def test_default_tolerances_are_part_of_the_result(tmp_path: Path) -> None:
+    # The kernel's default written out explicitly is the same job as leaving it unset.
+    default = kernels.default_tolerance("second")
+    implicit = load_job(tiny_config(tmp_path / "a.zarr"))
+    explicit = load_job(tiny_config(tmp_path / "a.zarr", integrator={"rtol": default}))
+    assert implicit.result_hash() == explicit.result_hash()
+    assert implicit.result_spec()["integrator"] == {"rtol": default, "atol": default}
+
+
 def test_kernel_keywords(tmp_path: Path) -> None:
     job = load_job(tiny_config(tmp_path / "a.zarr", integrator={"rtol": 1e-9}))
     assert job.kernel_kwargs() == {
@@ -107,6 +117,7 @@ def test_kernel_keywords(tmp_path: Path) -> None:
         "pendulum": "second",
         "flip_angle": math.pi,
         "rtol": 1e-9,
+        "atol": kernels.default_tolerance("second"),  # unset: the kernel's default, written out
     }
     assert job.island_kwargs() == {
         "model": "point",

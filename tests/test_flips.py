@@ -8,7 +8,7 @@ from naive import scipy_flip
 
 import kernels
 from kernels.dynamics import coefficients
-from kernels.flips import DEFAULT_ATOL, DEFAULT_RTOL, time_scale
+from kernels.flips import time_scale
 from kernels.lanes import LANES, crossing, flip_times_core
 
 SEED = dict(model="point", g=9.81, length=1.0, mass=1.0)
@@ -22,9 +22,15 @@ CASES = {
     "point-either": (dict(SEED, pendulum="either", t_max=8.0), (0, 1)),
     "rod-either": (dict(model="rod", g=1.0, length=1.0, pendulum="either", t_max=25.0), (0, 1)),
     "rod-second": (dict(model="rod", g=1.0, length=1.0, pendulum="second", t_max=25.0), (1,)),
+    "rod-first": (dict(model="rod", g=1.0, length=1.0, pendulum="first", t_max=25.0), (0,)),
     "point-second-2pi": (
         dict(SEED, pendulum="second", t_max=10.0, flip_angle=2 * math.pi),
         (1,),
+    ),
+    "point-first-2pi": (dict(SEED, pendulum="first", t_max=10.0, flip_angle=2 * math.pi), (0,)),
+    "rod-either-2pi": (
+        dict(model="rod", g=1.0, length=1.0, pendulum="either", t_max=30.0, flip_angle=2 * math.pi),
+        (0, 1),
     ),
     "unequal-second": (dict(SEED, mass2=0.5, length2=0.7, pendulum="second", t_max=8.0), (1,)),
 }
@@ -58,18 +64,37 @@ def test_agrees_with_scipy_dop853(case):
         if math.isinf(ref):
             assert math.isinf(got[i]), (a[i], b[i])
         else:
-            # Well-conditioned flips are located far better than the 0.01 s bar.
-            assert got[i] == pytest.approx(ref, abs=1e-5), (a[i], b[i])
+            # Well-conditioned flips are located far better than the 0.01 s bar (late flips of
+            # sensitive trajectories carry ~1e-5 of accumulated integration error).
+            assert got[i] == pytest.approx(ref, abs=1e-4), (a[i], b[i])
     assert checked >= 6
 
 
+def _integrate_every_point(a, b, kw):
+    # The lane core on every point: no island shortcut, no mirror de-duplication.
+    c = coefficients(**_physics(kw))
+    out = np.empty(a.size)
+    tau = time_scale(c)
+    tol = kernels.default_tolerance(kw["pendulum"])
+    watch1, watch2 = kw["pendulum"] != "second", kw["pendulum"] != "first"
+    flip_times_core(
+        np.ascontiguousarray(a), np.ascontiguousarray(b), out, c, kw["t_max"], watch1, watch2,
+        kw.get("flip_angle", math.pi), tol, tol, 1e-2 * tau, 0.25 * tau,
+    )  # fmt: skip
+    return out
+
+
 @settings(max_examples=25, deadline=None)
-@given(starts)
-def test_mirror_symmetry_is_bit_exact(points):
+@given(starts, st.sampled_from(["second", "first", "either"]))
+def test_mirror_symmetry_is_bit_exact(points, pendulum):
     a, b = np.array(points).T
-    kw = dict(SEED, t_max=6.0)
-    # Separate calls, so the wrapper's own mirror de-duplication cannot make this trivial.
-    np.testing.assert_array_equal(kernels.flip_times(-a, -b, **kw), kernels.flip_times(a, b, **kw))
+    kw = dict(SEED, t_max=6.0, pendulum=pendulum)
+    # The core itself, not the wrapper: the wrapper integrates one point of each mirrored pair.
+    mirrored = _integrate_every_point(-a, -b, kw)
+    np.testing.assert_array_equal(mirrored, _integrate_every_point(a, b, kw))
+    # ...and the wrapper's answer for both is that same value.
+    both = kernels.flip_times(np.concatenate([a, -a]), np.concatenate([b, -b]), **kw)
+    np.testing.assert_array_equal(both, np.concatenate([mirrored, mirrored]))
 
 
 @settings(max_examples=25, deadline=None)
@@ -93,7 +118,8 @@ def test_result_is_independent_of_batch(points, rnd):
 @given(starts, st.sampled_from(["point", "rod"]))
 def test_either_is_the_earlier_of_first_and_second(points, model):
     a, b = np.array(points).T
-    kw = dict(model=model, g=9.81, length=1.0, t_max=6.0)
+    # One tolerance for all three (their defaults differ), so the trajectories are the same.
+    kw = dict(model=model, g=9.81, length=1.0, t_max=6.0, rtol=1e-10, atol=1e-10)
     first = kernels.flip_times(a, b, pendulum="first", **kw)
     second = kernels.flip_times(a, b, pendulum="second", **kw)
     np.testing.assert_array_equal(
@@ -129,6 +155,7 @@ def test_island_points_never_flip_when_integrated(model, pendulum):
     out = np.empty(a.size)
     tau = time_scale(c)
     watch1, watch2 = pendulum != "second", pendulum != "first"
+    tol = kernels.default_tolerance(pendulum)
     flip_times_core(
         a,
         b,
@@ -138,8 +165,8 @@ def test_island_points_never_flip_when_integrated(model, pendulum):
         watch1,
         watch2,
         math.pi,
-        DEFAULT_RTOL,
-        DEFAULT_ATOL,
+        tol,
+        tol,
         1e-2 * tau,
         0.25 * tau,
     )

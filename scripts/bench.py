@@ -1,0 +1,114 @@
+"""End-to-end benchmark: a job from command start to a complete store, on a LocalCluster.
+
+Prints the wall time from process start (imports and cluster start-up included) to a complete
+store, grid points/s, the kernel's share of worker time against everything else, each worker's
+peak memory, and, in the same run on a random sample of the same grid, the points/s of a plain
+per-point numba loop and of scipy's DOP853 per core, as ratios. The store is made afresh.
+
+    python scripts/bench.py configs/seed-10M.yaml [--workers 2] [--sample 2000]
+"""
+
+import argparse
+import resource
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import psutil
+
+STARTED = psutil.Process().create_time()
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import numpy as np  # noqa: E402
+from distributed import Client  # noqa: E402
+from naive import loop_flip_times, scipy_flip  # noqa: E402
+
+import kernels  # noqa: E402
+from pipeline.cli import local_cluster  # noqa: E402
+from pipeline.config import load_job  # noqa: E402
+from pipeline.progress import RichProgress  # noqa: E402
+from pipeline.scheduler import run_job  # noqa: E402
+from pipeline.tiling import centres  # noqa: E402
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory in MB (ru_maxrss is in KiB on Linux)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def sample_points(job, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """n random cells of the job's grid (their exact centres)."""
+    n_rows, n_cols = job.grid.shape
+    rng = np.random.default_rng(seed)
+    cols = rng.integers(0, n_cols, n)
+    rows = rng.integers(0, n_rows, n)
+    t1 = centres(job.grid.theta1, n_cols, 0, n_cols)
+    t2 = centres(job.grid.theta2, n_rows, 0, n_rows)
+    return t1[cols], t2[rows]
+
+
+def baselines(job, n: int, n_scipy: int) -> dict[str, float]:
+    """Single-core points/s of the plain per-point loop and of scipy on a sample of the grid."""
+    kw = job.kernel_kwargs()
+    a, b = sample_points(job, n)
+    coeffs = kernels.coefficients(
+        kw["model"], kw["g"], kw["length"], kw["mass"], kw.get("length2"), kw.get("mass2")
+    )
+    watch1 = kw["pendulum"] in ("first", "either")
+    watch2 = kw["pendulum"] in ("second", "either")
+    rtol, atol = kw["rtol"], kw["atol"]
+    args = (coeffs, kw["t_max"], watch1, watch2, kw["flip_angle"], rtol, atol)
+    loop_flip_times(a[:2], b[:2], *args)  # compile outside the timing
+    t0 = time.process_time()
+    loop_flip_times(a, b, *args)
+    loop = n / (time.process_time() - t0)
+    watch = tuple(i for i, w in ((0, watch1), (1, watch2)) if w)
+    t0 = time.process_time()
+    for x, y in zip(a[:n_scipy], b[:n_scipy], strict=True):
+        scipy_flip(x, y, coeffs, kw["t_max"], watch, kw["flip_angle"], rtol, atol, np.inf)
+    return {"plain loop": loop, "scipy": n_scipy / (time.process_time() - t0)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("config", type=Path)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--sample", type=int, default=2000, help="points for the plain loop")
+    parser.add_argument("--scipy", type=int, default=40, help="points for scipy")
+    parser.add_argument("--store", type=Path, default=None, help="store path (default: job's)")
+    args = parser.parse_args()
+    job = load_job(args.config)
+    if args.store is not None:
+        job = job.model_copy(update={"store": args.store.resolve()})
+    shutil.rmtree(job.store, ignore_errors=True)
+
+    t_cluster = time.time()
+    with local_cluster(args.workers) as cluster, Client(cluster) as client:
+        cluster_s = time.time() - t_cluster
+        summary = run_job(job, client, RichProgress(job.store.name))
+        wall_s = time.time() - STARTED
+        peaks = client.run(peak_rss_mb)
+    points = job.grid.shape[0] * job.grid.shape[1]
+    other_s = summary.capacity_s - summary.kernel_s
+    rate = points / wall_s
+    print(f"job {args.config} -> {job.store}: {points:,} grid points on {args.workers} workers")
+    print(f"  wall time, command start to complete store: {wall_s:7.1f} s")
+    print(f"    of which cluster start-up {cluster_s:.1f} s, tasks {summary.wall_s:.1f} s")
+    per_core = points / summary.wall_s / args.workers
+    share = summary.kernel_share
+    print(f"  grid points/s: {rate:,.0f} (whole command); {per_core:,.0f} per worker (tasks)")
+    print(f"  worker time in the kernel {summary.kernel_s:.1f} s ({100 * share:.1f} %), "
+          f"everything else {other_s:.1f} s ({100 * (1 - share):.1f} %)")  # fmt: skip
+    for address, mb in sorted(peaks.items()):
+        print(f"  peak memory of worker {address}: {mb:,.0f} MB")
+    base = baselines(job, args.sample, args.scipy)
+    sizes = {"plain loop": args.sample, "scipy": args.scipy}
+    for name, value in base.items():
+        print(f"  {name} on {sizes[name]} sampled points: {value:,.0f} points/s per core; "
+              f"pipeline per core is {per_core / value:,.0f}x")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
