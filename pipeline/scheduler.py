@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
 from distributed import Client, as_completed, fire_and_forget
 
 import kernels
@@ -26,7 +27,15 @@ from pipeline.store import (
     status_codes,
     write_tile,
 )
-from pipeline.tiling import Task, centres, pending_tiles, plan_tasks, plan_tiles
+from pipeline.tiling import (
+    Task,
+    Tile,
+    centres,
+    lost_symmetry,
+    pending_tiles,
+    plan_tasks,
+    plan_tiles,
+)
 
 __all__ = [
     "Progress",
@@ -38,6 +47,7 @@ __all__ = [
     "run_job",
     "run_tasks",
     "submit_job",
+    "tile_status",
 ]
 
 logger = logging.getLogger(__name__)
@@ -94,6 +104,23 @@ class RunSummary:
         return self.write_s / self.capacity_s if self.capacity_s > 0 else 0.0
 
 
+def tile_status(
+    tile: Tile, flip_time: npt.NDArray[np.floating], island: npt.NDArray[np.bool_]
+) -> npt.NDArray[np.uint8]:
+    """Status codes of one tile's cells; raises ValueError naming the tile if the kernel gave NaN.
+
+    Writing such a tile would store NaN (pending) beside a non-zero status (complete), so the
+    task fails instead and the tile stays pending.
+    """
+    try:
+        return status_codes(flip_time, island)
+    except ValueError as exc:
+        raise ValueError(
+            f"tile (row {tile.row}, col {tile.col}; cells {tile.row_start}:{tile.row_stop} x "
+            f"{tile.col_start}:{tile.col_stop}) not written: {exc}"
+        ) from None
+
+
 def compute_task(task: Task, job: Job) -> TaskStats:
     """Compute one tile with the kernel and write it (and its mirror) into the job's store."""
     tile = task.tile
@@ -107,7 +134,7 @@ def compute_task(task: Task, job: Job) -> TaskStats:
     flip_time = kernels.flip_times(theta1, theta2, **job.kernel_kwargs())
     island = kernels.never_flips(theta1, theta2, **job.island_kwargs())
     kernel_s = time.perf_counter() - start
-    status = status_codes(flip_time, island)
+    status = tile_status(tile, flip_time, island)
     write_tile(
         job.store, tile, flip_time.reshape(tile.shape), status.reshape(tile.shape), task.mirror
     )
@@ -170,6 +197,9 @@ def run_job(job: Job, client: Client | None = None, progress: Progress | None = 
 
     Holds the store's lock throughout. Raises StoreLocked, StoreMismatch or StoreError.
     """
+    note = lost_symmetry(job.grid)
+    if note is not None:
+        logger.warning("%s: %s", job.store, note)
     with lock_store(job.store):
         prepare_store(job, kernels.KERNEL_VERSION)
         tiles_total, tiles_before, tasks = plan_job(job)

@@ -130,3 +130,18 @@ def test_local_cluster_worker_counts(tmp_path: Path, workers: int) -> None:
         summary = run_job(job, client)
     assert summary.workers == workers
     assert chunk_bytes(job.store) == chunk_bytes(reference.store)
+
+
+def test_a_kernel_nan_fails_the_task_naming_its_tile(tmp_path: Path) -> None:
+    # compute_task maps the kernel's output through tile_status before it writes anything.
+    from pipeline.scheduler import tile_status
+
+    tile = plan_tiles(_job(tmp_path / "s.zarr").grid)[6]
+    flip = np.full(tile.size, 1.25)
+    flip[7] = math.nan
+    with pytest.raises(ValueError, match=r"tile \(row 1, col 2; cells 8:16 x 16:24\) not written"):
+        tile_status(tile, flip, np.zeros(tile.size, dtype=bool))
+    flip[7] = math.inf
+    assert tile_status(tile, flip, np.zeros(tile.size, dtype=bool)).tolist() == (
+        [STATUS_FLIPPED] * 7 + [STATUS_NO_FLIP] + [STATUS_FLIPPED] * (tile.size - 8)
+    )

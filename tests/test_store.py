@@ -139,3 +139,12 @@ def test_lock_is_exclusive(tmp_path: Path) -> None:
             with lock_store(path):
                 pass
     assert not is_locked(path)
+
+
+def test_status_codes_refuse_nan() -> None:
+    # NaN means "not computed" in the store: a kernel NaN must not become "no flip" (2).
+    flip = np.array([1.5, math.nan, math.inf, math.nan])
+    with pytest.raises(ValueError, match=r"NaN for 2 of 4 cells"):
+        status_codes(flip, np.zeros(4, dtype=bool))
+    with pytest.raises(ValueError, match="NaN"):
+        status_codes(flip, np.ones(4, dtype=bool))  # not even inside the island
