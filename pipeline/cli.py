@@ -25,12 +25,12 @@ from pipeline.config import Cluster, ConfigError, Job, load_job
 from pipeline.progress import RichProgress
 from pipeline.scheduler import RunSummary, TaskFailed, run_job, submit_job
 from pipeline.store import StoreError, done_tiles, is_locked, last_advanced, saved_job
-from pipeline.tiling import plan_tiles
+from pipeline.tiling import lost_symmetry, plan_tiles
 
 if TYPE_CHECKING:
     from distributed import LocalCluster
 
-__all__ = ["app", "local_cluster", "main"]
+__all__ = ["ClusterUnreachable", "app", "cluster_client", "local_cluster", "main"]
 
 app = typer.Typer(
     name="dpfractal",
@@ -64,6 +64,10 @@ CONNECT_TIMEOUT_S = 10
 
 class _Failure(Exception):
     """A run that failed for a reason outside the config: exit status 1."""
+
+
+class ClusterUnreachable(_Failure):
+    """No scheduler answered at the address given."""
 
 
 def _console() -> Console:
@@ -126,7 +130,7 @@ def local_cluster(workers: int) -> LocalCluster:
 
 
 @contextlib.contextmanager
-def _client(cluster: Cluster) -> Iterator[object | None]:
+def cluster_client(cluster: Cluster) -> Iterator[object | None]:
     """A dask client for the settings: None (in-process), a LocalCluster's, or a scheduler's."""
     if cluster.scheduler is None and cluster.workers == 0:
         yield None
@@ -137,7 +141,9 @@ def _client(cluster: Cluster) -> Iterator[object | None]:
         try:
             client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError) as exc:
-            raise _Failure(f"cannot reach the scheduler at {cluster.scheduler} ({exc})") from None
+            raise ClusterUnreachable(
+                f"cannot reach the scheduler at {cluster.scheduler} ({exc})"
+            ) from None
         with client:
             yield client
         return
@@ -169,8 +175,11 @@ def _report(job: Job, summary: RunSummary, console: Console) -> None:
 
 def _run_jobs(jobs: list[Job], cluster: Cluster) -> None:
     console = _console()
-    with _client(cluster) as client:
+    with cluster_client(cluster) as client:
         for job in jobs:
+            note = lost_symmetry(job.grid)
+            if note is not None:
+                console.print(f"note: {job.store.name}: {note}")
             with RichProgress(job.store.name, console=console) as progress:
                 summary = run_job(job, client, progress)  # type: ignore[arg-type]
             _report(job, summary, console)
@@ -259,7 +268,7 @@ def submit(
     job = load_job(config)
     if store is not None:
         job = job.model_copy(update={"store": store.resolve()})
-    with _client(Cluster(scheduler=scheduler)) as client:
+    with cluster_client(Cluster(scheduler=scheduler)) as client:
         count = submit_job(job, client)  # type: ignore[arg-type]
     _console().print(
         f"submitted {count} tasks for {job.store}; follow with: dpfractal status {job.store}"

@@ -20,7 +20,9 @@ __all__ = [
     "centres",
     "estimate_cost",
     "is_symmetric",
+    "lost_symmetry",
     "mirror_of",
+    "nearest_divisors",
     "pending_tiles",
     "plan_tasks",
     "plan_tiles",
@@ -110,6 +112,35 @@ def is_symmetric(grid: Grid) -> bool:
     (n_rows, n_cols), (t_rows, t_cols) = grid.shape, grid.tile_shape
     windows_centred = all(low == -high for low, high in (grid.theta1, grid.theta2))
     return windows_centred and n_rows % t_rows == 0 and n_cols % t_cols == 0
+
+
+def lost_symmetry(grid: Grid) -> str | None:
+    """Why a window symmetric about 0 still computes every tile, or None when it does not.
+
+    Mirror pairing needs each tile size to divide its axis; the message names the nearest tile
+    sizes that do.
+    """
+    if not all(low == -high for low, high in (grid.theta1, grid.theta2)) or is_symmetric(grid):
+        return None
+    (n_rows, n_cols), (t_rows, t_cols) = grid.shape, grid.tile_shape
+    parts = []
+    for axis, n, t in (("theta1", n_cols, t_cols), ("theta2", n_rows, t_rows)):
+        if n % t:
+            sizes = " or ".join(str(size) for size in nearest_divisors(n, t))
+            parts.append(f"tile {t} does not divide the {n} cells along {axis} (try {sizes})")
+    return (
+        "the window is symmetric about 0 but "
+        + "; ".join(parts)
+        + ", so mirrored tiles are not paired and every tile is computed (about 2x the work)"
+    )
+
+
+def nearest_divisors(n: int, size: int) -> list[int]:
+    """The divisors of n nearest to `size` from below and from above (one when size is one)."""
+    divisors = [d for d in range(1, n + 1) if n % d == 0]
+    below = [d for d in divisors if d < size]
+    above = [d for d in divisors if d > size]
+    return ([below[-1]] if below else []) + ([above[0]] if above else [])
 
 
 def mirror_of(tile: Tile, grid: Grid) -> Tile:

@@ -234,3 +234,25 @@ def test_failing_task_exits_1(write_config, tmp_path: Path, capsys) -> None:
     assert "failed" in err and "rerun to continue" in err and "Traceback" not in err
     (store / "flip_time" / "c").unlink()
     assert main(["run", str(config)]) == 0
+
+
+def test_run_says_when_a_symmetric_window_loses_its_mirror_pairs(
+    write_config, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
+) -> None:
+    config = write_config(grid={"resolution": [30, 32], "tile": 8})
+    with caplog.at_level("WARNING", logger="pipeline.scheduler"):
+        assert main(["run", str(config)]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if "does not divide" in line]
+    assert lines == [
+        "note: job.zarr: the window is symmetric about 0 but tile 8 does not divide the 30 cells "
+        "along theta1 (try 6 or 10), so mirrored tiles are not paired and every tile is computed "
+        "(about 2x the work)"
+    ]
+    assert any(
+        record.levelname == "WARNING" and "tile 8 does not divide the 30 cells" in record.message
+        for record in caplog.records
+    )
+    # A tile size that divides: pairs again, and no note.
+    even = write_config("even", grid={"resolution": [30, 32], "tile": [6, 8]})
+    assert main(["run", str(even)]) == 0
+    assert "does not divide" not in capsys.readouterr().out

@@ -14,7 +14,9 @@ from pipeline.config import Grid, load_job
 from pipeline.tiling import (
     centres,
     is_symmetric,
+    lost_symmetry,
     mirror_of,
+    nearest_divisors,
     pending_tiles,
     plan_tasks,
     plan_tiles,
@@ -123,3 +125,25 @@ def test_expensive_tiles_first() -> None:
     assert {(t.tile.row, t.tile.col) for t in tasks[-2:]} == {(1, 1), (1, 2)}
     assert tasks[-1].cost < 0.2 * tasks[0].cost
     assert tasks[0].cost == 256.0  # the outer columns hold no island cell
+
+
+def test_lost_symmetry_names_tile_sizes_that_divide() -> None:
+    grid = Grid.model_validate(
+        tiny_config("x.zarr")["grid"] | {"resolution": [3162, 3162], "tile": 256}
+    )
+    assert not is_symmetric(grid)
+    note = lost_symmetry(grid)
+    assert note is not None
+    assert "tile 256 does not divide the 3162 cells along theta1 (try 186 or 527)" in note
+    assert "along theta2 (try 186 or 527)" in note and "every tile is computed" in note
+    assert nearest_divisors(3162, 256) == [186, 527]
+    assert nearest_divisors(7, 1) == [7] and nearest_divisors(12, 12) == [6]
+
+
+@given(grids())
+def test_lost_symmetry_only_for_centred_windows_that_lose_pairing(grid: Grid) -> None:
+    centred = all(low == -high for low, high in (grid.theta1, grid.theta2))
+    assert (lost_symmetry(grid) is not None) == (centred and not is_symmetric(grid))
+    for n, size in zip(grid.shape, grid.tile_shape, strict=True):
+        for divisor in nearest_divisors(n, size):
+            assert n % divisor == 0 and divisor != size
