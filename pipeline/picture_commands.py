@@ -365,7 +365,9 @@ def zoom(
     workers: Annotated[
         int | None,
         typer.Option(
-            min=0, help="Local worker processes; 0 computes here (default: the job's setting)."
+            min=0,
+            help="Local worker processes; 0 computes here (default: the job's cluster, its "
+            "scheduler included).",
         ),
     ] = None,
     scheme: SchemeOpt = "log",
@@ -399,8 +401,7 @@ def zoom(
         config["zooms"] = {}
         zoom_job = load_job(config)
         console.print(f"computing {resolution} x {rows} cells of {name!r} into {zoom_job.store}")
-        n_workers = workers if workers is not None else (zoom_job.cluster.workers or 0)
-        summary = _run_locally(zoom_job, n_workers)
+        summary = _run_zoom(zoom_job, workers)
         if summary.tasks == 0:
             console.print(f"{zoom_job.store} was already complete")
         else:
@@ -412,20 +413,27 @@ def zoom(
         )
 
 
-def _run_locally(job: Job, workers: int) -> RunSummary:
-    """Run a job in this process (workers 0) or on a LocalCluster made by the CLI's factory."""
+def _run_zoom(job: Job, workers: int | None) -> RunSummary:
+    """Run a job on the job's scheduler, a LocalCluster of `workers`, or here (workers 0).
+
+    Without --workers the job's cluster settings decide; a job without any computes here.
+    """
+    from pipeline.cli import ClusterUnreachable, cluster_client  # cli imports this module
+    from pipeline.config import Cluster
     from pipeline.progress import RichProgress
     from pipeline.scheduler import run_job
 
-    with RichProgress(job.store.name, console=console) as progress:
-        if workers == 0:
-            return run_job(job, client=None, progress=progress)
-        from distributed import Client
-
-        from pipeline.cli import local_cluster  # here, not at the top: cli imports this module
-
-        with local_cluster(workers) as cluster, Client(cluster) as client:
-            return run_job(job, client=client, progress=progress)
+    if workers is not None:
+        cluster = Cluster(workers=workers)
+    elif job.cluster.scheduler is not None:
+        cluster = job.cluster
+    else:
+        cluster = Cluster(workers=job.cluster.workers or 0)
+    try:
+        with cluster_client(cluster) as client, RichProgress(job.store.name, console=console) as p:
+            return run_job(job, client=client, progress=p)  # type: ignore[arg-type]
+    except ClusterUnreachable as exc:
+        raise CommandError(str(exc)) from None
 
 
 def register(app: typer.Typer) -> None:
