@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -33,6 +34,20 @@ def kernel_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
     return "dpfractal-test"
 
 
+def _reap(kernel: subprocess.Popen[bytes]) -> None:
+    """Make sure the kernel process is dead and waited for.
+
+    jupyter_client sends the kernel SIGKILL, waits up to 5 s for it to exit, and then gives up
+    ("Wait for final termination of kernel timed out - continuing...") without waiting on the
+    Popen. That Popen sits in a reference cycle (kernel manager <-> provisioner), so it is only
+    garbage-collected at the end of the session, where its "subprocess N is still running"
+    ResourceWarning fails the whole run under filterwarnings = error.
+    """
+    if kernel.poll() is None:
+        kernel.kill()
+    kernel.wait(timeout=60)
+
+
 def test_explore_notebook_executes_top_to_bottom(
     tmp_path: Path, kernel_name: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -55,8 +70,16 @@ def test_explore_notebook_executes_top_to_bottom(
         kernel_name=kernel_name,
         timeout=120,
         resources={"metadata": {"path": str(tmp_path)}},
+        shutdown_kernel="immediate",  # the outputs are in by then; no 5 s graceful shutdown
     )
-    client.execute()
+    client.km = client.create_kernel_manager()  # the client still owns it: execute() shuts
+    client.start_new_kernel()  # this kernel down when it is done with it
+    assert client.km.provisioner is not None
+    kernel = client.km.provisioner.process  # the kernel's subprocess.Popen
+    try:
+        client.execute()
+    finally:
+        _reap(kernel)
     outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
     images = [o for o in outputs if "image/png" in o.get("data", {})]
