@@ -96,8 +96,19 @@ class DaskCluster:
             "--scheduler-file",
             str(self.scheduler_file),
         )
-        wait_for(self.scheduler_file.exists, 30, "the dask scheduler")
-        self.address = json.loads(self.scheduler_file.read_text())["address"]
+        try:
+            # The scheduler writes its file non-atomically: wait until it parses.
+            wait_for(self._scheduler_address, 30, "the dask scheduler")
+            self.address = self._scheduler_address()
+        except BaseException:
+            self.close()  # never leave an unwaited scheduler process behind
+            raise
+
+    def _scheduler_address(self) -> str | None:
+        try:
+            return json.loads(self.scheduler_file.read_text())["address"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            return None
 
     def _start(self, *args: str) -> subprocess.Popen[bytes]:
         log = open(self.folder / f"{args[0]}-{len(self.processes)}.log", "wb")  # noqa: SIM115
