@@ -8,7 +8,14 @@ from .simd import prefer_full_width
 prefer_full_width()
 
 from .dynamics import MODELS, coefficients  # noqa: E402
-from .flips import PENDULUMS, default_tolerance, energy, flip_times, never_flips  # noqa: E402
+from .flips import (  # noqa: E402
+    PENDULUMS,
+    default_tolerance,
+    energy,
+    flip_times,
+    island_margin,
+    never_flips,
+)
 from .trajectory import simulate  # noqa: E402
 
 # Bump whenever any result can change (a default tolerance, the method, the flip location):
@@ -23,6 +30,7 @@ __all__ = [
     "default_tolerance",
     "energy",
     "flip_times",
+    "island_margin",
     "never_flips",
     "simulate",
 ]

@@ -47,6 +47,30 @@ def _watched(pendulum: str) -> tuple[bool, bool]:
     return pendulum in ("first", "either"), pendulum in ("second", "either")
 
 
+def island_margin(
+    theta1: npt.ArrayLike,
+    theta2: npt.ArrayLike,
+    model: str = "point",
+    g: float = 9.81,
+    length: float = 1.0,
+    mass: float = 1.0,
+    pendulum: str = "second",
+    length2: float | None = None,
+    mass2: float | None = None,
+) -> npt.NDArray[np.float64]:
+    """How far (J) inside the energy island a start at rest lies: > 0 where it can never flip.
+
+    Angles in rad, any broadcastable shapes. With V = -P cos th1 - Q cos th2 the second
+    pendulum at the top needs V >= Q - P, the first P - Q (PHYSICS.md, "The energy island"), so
+    the second can never flip where P cos th1 + Q cos th2 > P - Q, the first where it exceeds
+    Q - P, and `either` needs both.
+    """
+    _watched(pendulum)
+    _, _, _, cp, cq = coefficients(model, g, length, mass, length2, mass2)
+    threshold = {"second": cp - cq, "first": cq - cp, "either": abs(cp - cq)}[pendulum]
+    return cp * np.cos(theta1) + cq * np.cos(theta2) - threshold
+
+
 def never_flips(
     theta1: npt.ArrayLike,
     theta2: npt.ArrayLike,
@@ -60,15 +84,7 @@ def never_flips(
 ) -> npt.NDArray[np.bool_]:
     """The exact energy island: True where the watched pendulum(s) can never flip (from rest)."""
     a, b = as_angles(theta1, theta2)
-    watch1, watch2 = _watched(pendulum)
-    _, _, _, cp, cq = coefficients(model, g, length, mass, length2, mass2)
-    level = cp * np.cos(a) + cq * np.cos(b)
-    # The second at the top needs V >= Q - P, the first P - Q (PHYSICS.md, "The energy island").
-    second_cannot = level > cp - cq
-    first_cannot = level > cq - cp
-    if watch1 and watch2:
-        return second_cannot & first_cannot
-    return first_cannot if watch1 else second_cannot
+    return island_margin(a, b, model, g, length, mass, pendulum, length2, mass2) > 0
 
 
 def energy(

@@ -1,8 +1,4 @@
-"""The energy island: starts (at rest) from which a pendulum can never flip (see PHYSICS.md).
-
-With V = -P cos θ1 - Q cos θ2, the second pendulum can never flip where
-P cos θ1 + Q cos θ2 > P - Q, the first where it exceeds Q - P, and `either` needs both.
-"""
+"""The energy island for pictures: `kernels.island_margin` on a job's physics mapping."""
 
 from __future__ import annotations
 
@@ -15,7 +11,6 @@ import numpy.typing as npt
 
 import kernels
 
-PENDULUMS = ("second", "first", "either")
 _PHYSICS_KEYS = ("model", "g", "length", "mass", "length2", "mass2")
 
 
@@ -50,9 +45,6 @@ def island_margin(
     pendulum: str = "second",
 ) -> npt.NDArray[np.float64]:
     """How far (J) a start at rest lies inside the island: > 0 inside, <= 0 outside."""
-    if pendulum not in PENDULUMS:
-        raise ValueError(f"flip.pendulum: expected one of {PENDULUMS}, got {pendulum!r}")
-    p, q = potential_coefficients(physics)
-    # `either` needs both pendulums barred: the stricter of the two thresholds.
-    threshold = {"second": p - q, "first": q - p, "either": abs(p - q)}[pendulum]
-    return p * np.cos(theta1) + q * np.cos(theta2) - threshold
+    if pendulum not in kernels.PENDULUMS:
+        raise ValueError(f"flip.pendulum: expected one of {kernels.PENDULUMS}, got {pendulum!r}")
+    return kernels.island_margin(theta1, theta2, pendulum=pendulum, **physics_kwargs(physics))

@@ -212,3 +212,15 @@ def test_bad_arguments_raise_value_error_naming_them(kwargs, field):
     args = {"theta1": [0.5], "theta2": [2.0], **kwargs}
     with pytest.raises(ValueError, match=f"^{field}"):
         kernels.flip_times(args.pop("theta1"), args.pop("theta2"), **args)
+
+
+@settings(max_examples=30, deadline=None)
+@given(starts, st.sampled_from(["point", "rod"]), st.floats(0.2, 5.0), st.floats(0.2, 5.0))
+def test_either_island_is_where_both_cannot_flip(points, model, mass2, length2):
+    a, b = np.array(points).T
+    kw = dict(model=model, mass2=mass2, length2=length2)
+    first = kernels.never_flips(a, b, pendulum="first", **kw)
+    second = kernels.never_flips(a, b, pendulum="second", **kw)
+    np.testing.assert_array_equal(
+        kernels.never_flips(a, b, pendulum="either", **kw), first & second
+    )
