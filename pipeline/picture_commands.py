@@ -260,6 +260,9 @@ def pyramid(
 
 
 ModelOpt = Annotated[str, typer.Option(help="point (point masses) or rod (uniform rods).")]
+GravityOpt = Annotated[float, typer.Option(help="Gravity (m/s²).")]
+LengthOpt = Annotated[float, typer.Option(help="Arm length (m).")]
+MassOpt = Annotated[float, typer.Option(help="Mass of each body (kg).")]
 
 
 def _physics(model: str, g: float, length: float, mass: float) -> dict:
@@ -274,9 +277,9 @@ def _physics(model: str, g: float, length: float, mass: float) -> dict:
 def energetics(
     model: ModelOpt = "point",
     pendulum: Annotated[str, typer.Option(help="second, first or either.")] = "second",
-    g: Annotated[float, typer.Option(help="Gravity (m/s²).")] = 9.81,
-    length: Annotated[float, typer.Option(help="Arm length (m).")] = 1.0,
-    mass: Annotated[float, typer.Option(help="Mass of each body (kg).")] = 1.0,
+    g: GravityOpt = 9.81,
+    length: LengthOpt = 1.0,
+    mass: MassOpt = 1.0,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the figure.")] = Path(
         "renders"
     ),
@@ -298,9 +301,9 @@ def perturbation(
     model: ModelOpt = "point",
     t_end: Annotated[float, typer.Option(help="Length of the run (s).")] = 20.0,
     frames: Annotated[int, typer.Option(help="Frames of the animation.")] = 200,
-    g: Annotated[float, typer.Option(help="Gravity (m/s²).")] = 9.81,
-    length: Annotated[float, typer.Option(help="Arm length (m).")] = 1.0,
-    mass: Annotated[float, typer.Option(help="Mass of each body (kg).")] = 1.0,
+    g: GravityOpt = 9.81,
+    length: LengthOpt = 1.0,
+    mass: MassOpt = 1.0,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the outputs.")] = Path(
         "renders"
     ),
