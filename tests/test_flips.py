@@ -142,34 +142,15 @@ def test_a_full_turn_comes_after_passing_the_top(points):
 def test_island_points_never_flip_when_integrated(model, pendulum):
     # Bypass the wrapper's island shortcut: integrate island points near the boundary and check
     # that the dynamics (not the shortcut) keeps them from flipping.
-    kw = dict(model=model, g=9.81, length=1.0, mass=1.0)
+    kw = dict(model=model, g=9.81, length=1.0, mass=1.0, pendulum=pendulum)
     rng = np.random.default_rng(3)
     a, b = rng.uniform(-math.pi, math.pi, (2, 40000))
-    inside = kernels.never_flips(a, b, pendulum=pendulum, **kw)
-    c = coefficients(**kw)
-    level = c[3] * np.cos(a) + c[4] * np.cos(b)
-    bound = c[3] - c[4] if pendulum != "first" else c[4] - c[3]
-    near = inside & (level - bound < 0.05 * c[3])
+    margin = kernels.island_margin(a, b, **kw)
+    p = coefficients(model, 9.81, 1.0, 1.0)[3]
+    near = kernels.never_flips(a, b, **kw) & (margin < 0.05 * p)
     a, b = a[near][:LANES], b[near][:LANES]
     assert a.size == LANES
-    out = np.empty(a.size)
-    tau = time_scale(c)
-    watch1, watch2 = pendulum != "second", pendulum != "first"
-    tol = kernels.default_tolerance(pendulum)
-    flip_times_core(
-        a,
-        b,
-        out,
-        c,
-        25.0,
-        watch1,
-        watch2,
-        math.pi,
-        tol,
-        tol,
-        1e-2 * tau,
-        0.25 * tau,
-    )
+    out = _integrate_every_point(a, b, dict(kw, t_max=25.0))
     assert np.all(np.isinf(out))
 
 
