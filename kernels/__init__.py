@@ -1,17 +1,26 @@
 """dpfractal's numba kernels: the double pendulum, its flips and its energy island.
 
 Pure functions of arrays and scalars; nothing here imports dask, zarr, yaml or `pipeline`.
+The physics travels as one frozen `Pendulum`; the flip rule as keywords.
+
+    jit          the compile policy (flags, cache, vector width)
+    trig         vectorizable sin/cos
+    dynamics     `Pendulum`, its coefficients, the equations of motion, energy
+    integrators  one Dormand-Prince 5(4) step on scalars, its dense output
+    flip_core    the jitted SIMD-lane flip-time loop
+    flips        the flip rule, the island, default tolerances, `flip_times`
+    starts       validated starts, mirror representatives
+    trajectory   `simulate`: states at given times
 """
 
-from .simd import prefer_full_width
+from .jit import prefer_full_width
 
 prefer_full_width()
 
-from .dynamics import MODELS, coefficients  # noqa: E402
+from .dynamics import MODELS, Pendulum, energy  # noqa: E402
 from .flips import (  # noqa: E402
     PENDULUMS,
     default_tolerance,
-    energy,
     flip_times,
     island_margin,
     never_flips,
@@ -26,7 +35,7 @@ __all__ = [
     "KERNEL_VERSION",
     "MODELS",
     "PENDULUMS",
-    "coefficients",
+    "Pendulum",
     "default_tolerance",
     "energy",
     "flip_times",

@@ -12,7 +12,7 @@ import math
 from numba import njit
 
 from .dynamics import accelerations
-from .trig import FASTMATH
+from .jit import FLAGS
 
 # Butcher tableau (Dormand & Prince 1980).
 A21 = 1 / 5
@@ -38,7 +38,7 @@ FAC_MIN = 0.2
 FAC_MAX = 5.0
 
 
-@njit(inline="always", fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(inline="always", **FLAGS)
 def _scaled2(err, y0, y1, rtol, atol):
     a0 = abs(y0)
     a1 = abs(y1)
@@ -47,7 +47,7 @@ def _scaled2(err, y0, y1, rtol, atol):
     return e * e
 
 
-@njit(inline="always", fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(inline="always", **FLAGS)
 def dp5_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     """One DP5(4) step from (th1, th2, w1, w2) with accelerations (f1, f2) at the start (FSAL).
 
@@ -103,7 +103,7 @@ def dp5_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     return n1, n2, m1, m2, g1_7, g2_7, err2
 
 
-@njit(inline="always", fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(inline="always", **FLAGS)
 def step_factor(err2):
     """Factor for the next step size from the squared error norm (NaN -> shrink)."""
     fac = SAFETY / math.sqrt(math.sqrt(math.sqrt(err2)))
@@ -111,7 +111,7 @@ def step_factor(err2):
     return fac if fac > FAC_MIN else FAC_MIN
 
 
-@njit(inline="always", fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(inline="always", **FLAGS)
 def dense_angle(s, p0, p1, q0, q1, a0, a1, h):
     """An angle at fraction s in [0, 1] of a step of h seconds, by quintic Hermite interpolation.
 

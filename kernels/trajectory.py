@@ -4,13 +4,17 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from .dynamics import accelerations, coefficients
-from .flips import TRAJECTORY_TOLERANCE, as_angles, time_scale
+from .dynamics import SEED_PENDULUM, Pendulum, accelerations
 from .integrators import dp5_step, step_factor
-from .trig import FASTMATH
+from .jit import FLAGS
+from .starts import as_angles
+
+# For whole trajectories: energy drifts well under 1e-6 m g l over 25 s at this
+# (tests/test_trajectory.py).
+TRAJECTORY_TOLERANCE = 5e-10
 
 
-@njit(nogil=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(nogil=True, **FLAGS)
 def simulate_core(theta1, theta2, times, out, coeffs, rtol, atol, h0, h_max):
     """out[i, k] = (th1, th2, w1, w2) of point i at times[k] (s, non-decreasing, >= 0)."""
     ca, cb, cc, cp, cq = coeffs
@@ -47,12 +51,8 @@ def simulate(
     theta1: npt.ArrayLike,
     theta2: npt.ArrayLike,
     times: npt.ArrayLike,
-    model: str = "point",
-    g: float = 9.81,
-    length: float = 1.0,
-    mass: float = 1.0,
-    length2: float | None = None,
-    mass2: float | None = None,
+    physics: Pendulum = SEED_PENDULUM,
+    *,
     rtol: float = TRAJECTORY_TOLERANCE,
     atol: float = TRAJECTORY_TOLERANCE,
 ) -> npt.NDArray[np.float64]:
@@ -63,8 +63,9 @@ def simulate(
         raise ValueError("times: expected a 1-D array of finite times >= 0 (s)")
     if np.any(np.diff(ts) < 0):
         raise ValueError("times: must be non-decreasing")
-    coeffs = coefficients(model, g, length, mass, length2, mass2)
     out = np.empty((a.shape[0], ts.shape[0], 4))
-    tau = time_scale(coeffs)
-    simulate_core(a, b, ts, out, coeffs, float(rtol), float(atol), 1e-2 * tau, 0.25 * tau)
+    tau = physics.time_scale()
+    simulate_core(
+        a, b, ts, out, physics.coefficients(), float(rtol), float(atol), 1e-2 * tau, 0.25 * tau
+    )
     return out

@@ -9,9 +9,7 @@ the flip map relies on (tests/test_flips.py::test_mirror_symmetry_is_bit_exact).
 
 from numba import njit
 
-# fastmath "contract" lets LLVM fuse a*b+c into FMAs (and keeps vectorization) without the
-# flags that break inf/NaN semantics.
-FASTMATH = {"contract"}
+from .jit import FLAGS
 
 _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
@@ -36,7 +34,7 @@ _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
 
 
-@njit(inline="always", fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(inline="always", **FLAGS)
 def sincos(x):
     """(sin x, cos x) for |x| < 2**20 rad, vectorizable."""
     n = (x * _INV_PIO2 + _ROUND) - _ROUND

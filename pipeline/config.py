@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -29,60 +28,26 @@ from pydantic import (
 )
 
 import kernels
+from pipeline.angles import check_range, parse_angle, parse_range
+from pipeline.errors import UserError
 
 __all__ = [
+    "AngleRange",
+    "Cluster",
     "ConfigError",
+    "Flip",
+    "Grid",
+    "Integrator",
     "Job",
+    "Physics",
+    "Zoom",
+    "differing_fields",
     "load_job",
-    "parse_angle",
 ]
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A job config that cannot be used; the message starts with the dotted field path."""
-
-
-# `pi`, `-pi`, `pi/2`, `2*pi`, `3*pi/4`, `-0.5*pi`: optional coefficient, pi, optional divisor.
-_PI_EXPRESSION = re.compile(
-    r"^(?P<sign>[+-])?\s*(?:(?P<coef>\d+(?:\.\d*)?|\.\d+)\s*\*\s*)?pi"
-    r"(?:\s*/\s*(?P<div>\d+(?:\.\d*)?|\.\d+))?$"
-)
-
-
-def parse_angle(value: Any) -> float:
-    """An angle in rad from a number or a string such as `pi`, `-pi/2` or `3*pi/4` (no eval)."""
-    if isinstance(value, bool):
-        raise ValueError("an angle must be a number or an expression like 'pi/2', not a boolean")
-    if isinstance(value, int | float):
-        angle = float(value)
-    elif isinstance(value, str):
-        text = value.strip().lower()
-        match = _PI_EXPRESSION.match(text)
-        if match:
-            divisor = float(match["div"] or 1)
-            if divisor == 0:
-                raise ValueError(f"cannot divide by zero in angle {value!r}")
-            angle = float(match["coef"] or 1) * math.pi / divisor
-            angle = -angle if match["sign"] == "-" else angle
-        else:
-            try:
-                angle = float(text)
-            except ValueError:
-                raise ValueError(
-                    f"cannot read {value!r} as an angle; write a number or e.g. 'pi', '-pi/2', "
-                    "'3*pi/4'"
-                ) from None
-    else:
-        raise ValueError(f"an angle must be a number or a string, not {type(value).__name__}")
-    if not math.isfinite(angle):
-        raise ValueError(f"angle {value!r} is not finite")
-    return angle
-
-
-def _parse_window(value: Any) -> Any:
-    if isinstance(value, list | tuple) and len(value) == 2:
-        return (parse_angle(value[0]), parse_angle(value[1]))
-    raise ValueError("a window must be a list of two angles [low, high]")
 
 
 Angle = Annotated[float, BeforeValidator(parse_angle)]
@@ -91,18 +56,8 @@ PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
 Tolerance = Annotated[float, Field(gt=0, lt=1, strict=True)]
 
 
-def _check_window(window: tuple[float, float]) -> tuple[float, float]:
-    low, high = window
-    if not low < high:
-        raise ValueError(f"the window [{low}, {high}] is empty or reversed; write [low, high]")
-    # Cell centres must start strictly inside (-pi, pi): the kernel never wraps angles.
-    if low < -math.pi or high > math.pi:
-        raise ValueError(f"the window [{low}, {high}] must lie within [-pi, pi]")
-    return window
-
-
-Window = Annotated[
-    tuple[float, float], BeforeValidator(_parse_window), AfterValidator(_check_window)
+AngleRange = Annotated[
+    tuple[float, float], BeforeValidator(parse_range), AfterValidator(check_range)
 ]
 
 
@@ -119,6 +74,17 @@ class Physics(_Model):
     mass: PositiveFloat = 1.0
     mass2: PositiveFloat | None = None
     length2: PositiveFloat | None = None
+
+    def pendulum(self) -> kernels.Pendulum:
+        """The kernels' value for this physics: the one place a config becomes kernel input."""
+        return kernels.Pendulum(
+            model=self.model,
+            g=self.g,
+            length=self.length,
+            mass=self.mass,
+            length2=self.length2,
+            mass2=self.mass2,
+        )
 
 
 class Flip(_Model):
@@ -156,8 +122,8 @@ def _tile_pair(value: Any) -> Any:
 class Grid(_Model):
     """Cell-centred grid: windows in rad, resolution [n1 along theta1, n2 along theta2]."""
 
-    theta1: Window
-    theta2: Window
+    theta1: AngleRange
+    theta2: AngleRange
     resolution: Annotated[tuple[PositiveInt, PositiveInt], BeforeValidator(_pair)]
     tile: Annotated[tuple[PositiveInt, PositiveInt], BeforeValidator(_tile_pair)] = (256, 256)
 
@@ -203,8 +169,8 @@ class Cluster(_Model):
 class Zoom(_Model):
     """A named sub-window (rad) for the picture commands."""
 
-    theta1: Window
-    theta2: Window
+    theta1: AngleRange
+    theta2: AngleRange
 
 
 class Job(_Model):
@@ -243,22 +209,16 @@ class Job(_Model):
 
     def kernel_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for `kernels.flip_times` (everything but the angles)."""
-        physics = self.physics.model_dump()
-        kwargs: dict[str, Any] = {
-            "model": physics.pop("model"),
-            **{k: v for k, v in physics.items() if v is not None},
+        return {
+            "physics": self.physics.pendulum(),
             "t_max": self.flip.t_max,
             "pendulum": self.flip.pendulum,
             "flip_angle": self.flip.angle,
-        }
-        return kwargs | self.integrator.effective(self.flip.pendulum)
+        } | self.integrator.effective(self.flip.pendulum)
 
     def island_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for `kernels.never_flips` (everything but the angles)."""
-        physics = self.physics.model_dump()
-        return {k: v for k, v in physics.items() if v is not None} | {
-            "pendulum": self.flip.pendulum
-        }
+        """Keyword arguments for `kernels.never_flips` and `island_margin` (all but the angles)."""
+        return {"physics": self.physics.pendulum(), "pendulum": self.flip.pendulum}
 
 
 def differing_fields(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str = "") -> list[str]:

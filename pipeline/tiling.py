@@ -15,8 +15,8 @@ import numpy.typing as npt
 from pipeline.config import Grid
 
 __all__ = [
-    "Task",
     "Tile",
+    "TileTask",
     "centres",
     "estimate_cost",
     "is_symmetric",
@@ -77,7 +77,7 @@ class Tile:
 
 
 @dataclass(frozen=True)
-class Task:
+class TileTask:
     """Compute `tile`; when `mirror` is set, also write it (tile's values flipped on both axes)."""
 
     tile: Tile
@@ -165,29 +165,29 @@ def pending_tiles(plan: Iterable[Tile], done: Iterable[Tile]) -> list[Tile]:
 def estimate_cost(
     grid: Grid,
     tile: Tile,
-    never_flips: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    skip: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> float:
     """Relative cost of a tile: its cells that may flip, from a strided sample.
 
-    Island cells (`never_flips` True) need no integration; without `never_flips` every cell
-    counts.
+    Cells where `skip` is True (the energy island) need no integration; without `skip` every
+    cell counts.
     """
-    if never_flips is None:
+    if skip is None:
         return float(tile.size)
     rows = np.unique(np.linspace(tile.row_start, tile.row_stop - 1, _COST_SAMPLES).round())
     cols = np.unique(np.linspace(tile.col_start, tile.col_stop - 1, _COST_SAMPLES).round())
     theta2 = centres(grid.theta2, grid.shape[0])[rows.astype(int)]
     theta1 = centres(grid.theta1, grid.shape[1])[cols.astype(int)]
     theta1_2d, theta2_2d = np.meshgrid(theta1, theta2)
-    island = np.asarray(never_flips(theta1_2d.ravel(), theta2_2d.ravel()))
-    return float(tile.size * (1.0 - island.mean()))
+    skipped = np.asarray(skip(theta1_2d.ravel(), theta2_2d.ravel()))
+    return float(tile.size * (1.0 - skipped.mean()))
 
 
 def plan_tasks(
     grid: Grid,
     tiles: Iterable[Tile],
-    never_flips: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-) -> list[Task]:
+    skip: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+) -> list[TileTask]:
     """Tasks for `tiles`, most expensive first; mirrored pairs both in `tiles` become one task.
 
     A tile whose mirror is not in `tiles` (already done) is computed on its own: the kernel is
@@ -202,6 +202,6 @@ def plan_tasks(
         if mirror is not None and mirror in wanted and mirror < tile:
             continue  # the pair is planned from its first tile
         pair = mirror if mirror is not None and mirror in wanted and mirror != tile else None
-        tasks.append(Task(tile=tile, mirror=pair, cost=estimate_cost(grid, tile, never_flips)))
+        tasks.append(TileTask(tile=tile, mirror=pair, cost=estimate_cost(grid, tile, skip)))
     # Stable sort: equal costs keep row-major order, so the plan is deterministic.
     return sorted(tasks, key=lambda task: -task.cost)

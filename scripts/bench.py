@@ -25,11 +25,9 @@ import numpy as np  # noqa: E402
 from distributed import Client  # noqa: E402
 from naive import loop_flip_times, scipy_flip  # noqa: E402
 
-import kernels  # noqa: E402
-from pipeline.cli import local_cluster  # noqa: E402
+from pipeline.cli.progress import JobProgress  # noqa: E402
+from pipeline.compute import local_cluster, run_job  # noqa: E402
 from pipeline.config import load_job  # noqa: E402
-from pipeline.progress import RichProgress  # noqa: E402
-from pipeline.scheduler import run_job  # noqa: E402
 from pipeline.tiling import centres  # noqa: E402
 
 
@@ -53,9 +51,7 @@ def baselines(job, n: int, n_scipy: int) -> dict[str, float]:
     """Single-core points/s of the plain per-point loop and of scipy on a sample of the grid."""
     kw = job.kernel_kwargs()
     a, b = sample_points(job, n)
-    coeffs = kernels.coefficients(
-        kw["model"], kw["g"], kw["length"], kw["mass"], kw.get("length2"), kw.get("mass2")
-    )
+    coeffs = kw["physics"].coefficients()
     watch1 = kw["pendulum"] in ("first", "either")
     watch2 = kw["pendulum"] in ("second", "either")
     rtol, atol = kw["rtol"], kw["atol"]
@@ -87,7 +83,7 @@ def main() -> None:
     t_cluster = time.time()
     with local_cluster(args.workers) as cluster, Client(cluster) as client:
         cluster_s = time.time() - t_cluster
-        summary = run_job(job, client, RichProgress(job.store.name))
+        summary = run_job(job, client, JobProgress(job.store.name))
         wall_s = time.time() - STARTED
         peaks = client.run(peak_rss_mb)
     points = job.grid.shape[0] * job.grid.shape[1]

@@ -22,9 +22,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from naive import loop_flip_times, rk4_flip_times, scipy_flip  # noqa: E402
 
 import kernels  # noqa: E402
-from kernels.lanes import flip_times_core  # noqa: E402
+from kernels.flip_core import flip_times_core  # noqa: E402
 
-SEED = dict(model="point", g=9.81, length=1.0, mass=1.0, t_max=25.0, pendulum="second")
+PHYSICS = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
+SEED = dict(t_max=25.0, pendulum="second")
 N = 3162
 
 
@@ -53,20 +54,20 @@ def main() -> None:
     parser.add_argument("--loop-points", type=int, default=4000, help="points per plain loop")
     args = parser.parse_args()
     a, b = seed_subgrid(args.stride)
-    coeffs = kernels.coefficients("point", 9.81, 1.0, 1.0)
+    coeffs = PHYSICS.coefficients()
     angle, t_max = math.pi, SEED["t_max"]
     rtol = kernels.default_tolerance("second")
 
     # Compile everything first; compilation is not throughput.
-    kernels.flip_times(a[:4], b[:4], **SEED)
+    kernels.flip_times(a[:4], b[:4], PHYSICS, **SEED)
     loop_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, rtol, rtol)
     rk4_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, 0.002)
 
-    got, t_kernel = timed(kernels.flip_times, a, b, **SEED)
+    got, t_kernel = timed(kernels.flip_times, a, b, PHYSICS, **SEED)
     rate = {"kernel (lanes, SIMD, island + mirror skipped)": a.size / t_kernel}
     # The same lanes without the wrapper's shortcuts: every point integrated.
     every = np.empty(a.size)
-    tau = math.sqrt(coeffs[2] / coeffs[4])
+    tau = PHYSICS.time_scale()
     _, t_core = timed(
         flip_times_core, a, b, every, coeffs, t_max, False, True, angle, rtol, rtol,
         1e-2 * tau, 0.25 * tau,

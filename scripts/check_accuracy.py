@@ -23,36 +23,37 @@ from naive import scipy_flip  # noqa: E402
 
 import kernels  # noqa: E402
 
+POINT = kernels.Pendulum(model="point", g=9.81, length=1.0)
+ROD = kernels.Pendulum(model="rod", g=1.0, length=1.0)
 SETTINGS = {
-    "point-second": dict(model="point", g=9.81, length=1.0, t_max=25.0, pendulum="second"),
-    "rod-either": dict(model="rod", g=1.0, length=1.0, t_max=100.0, pendulum="either"),
-    "point-first": dict(model="point", g=9.81, length=1.0, t_max=25.0, pendulum="first"),
-    "point-second-2pi": dict(
-        model="point", g=9.81, length=1.0, t_max=25.0, pendulum="second", flip_angle=2 * math.pi
-    ),
+    # name: (physics, flip rule)
+    "point-second": (POINT, dict(t_max=25.0, pendulum="second")),
+    "rod-either": (ROD, dict(t_max=100.0, pendulum="either")),
+    "point-first": (POINT, dict(t_max=25.0, pendulum="first")),
+    "point-second-2pi": (POINT, dict(t_max=25.0, pendulum="second", flip_angle=2 * math.pi)),
 }
 WATCH = {"second": (1,), "first": (0,), "either": (0, 1)}
 
 
-def sample(setting: dict, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def sample(setting: tuple, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """n uniform random starts in (-pi, pi)^2 outside the energy island."""
+    physics, flip = setting
     rng = np.random.default_rng(seed)
     a, b = np.empty(0), np.empty(0)
-    physics = {k: setting[k] for k in ("model", "g", "length")}
     while a.size < n:
         x, y = rng.uniform(-math.pi, math.pi, (2, 4 * n))
-        keep = ~kernels.never_flips(x, y, pendulum=setting["pendulum"], **physics)
+        keep = ~kernels.never_flips(x, y, physics, pendulum=flip["pendulum"])
         a, b = np.concatenate([a, x[keep]]), np.concatenate([b, y[keep]])
     return a[:n], b[:n]
 
 
 def _reference(args):
-    th1, th2, setting = args
-    coeffs = kernels.coefficients(setting["model"], setting["g"], setting["length"])
-    angle = setting.get("flip_angle", math.pi)
-    watch = WATCH[setting["pendulum"]]
-    t12, y12 = scipy_flip(th1, th2, coeffs, setting["t_max"], watch, angle, 1e-12, 1e-12)
-    t13, y13 = scipy_flip(th1, th2, coeffs, setting["t_max"], watch, angle, 1e-13, 1e-14)
+    th1, th2, (physics, flip) = args
+    coeffs = physics.coefficients()
+    angle = flip.get("flip_angle", math.pi)
+    watch = WATCH[flip["pendulum"]]
+    t12, y12 = scipy_flip(th1, th2, coeffs, flip["t_max"], watch, angle, 1e-12, 1e-12)
+    t13, y13 = scipy_flip(th1, th2, coeffs, flip["t_max"], watch, angle, 1e-13, 1e-14)
     same = (math.isinf(t12) == math.isinf(t13)) and np.max(np.abs(np.subtract(y12, y13))) < 1e-6
     if same and not math.isinf(t12):
         same = abs(t12 - t13) < 1e-6
@@ -81,11 +82,10 @@ def reference(name: str, n: int, seed: int, workers: int, cache: Path | None) ->
 
 def check(name: str, n: int, seed: int, workers: int, cache: Path | None, **kernel_kw) -> dict:
     """Compare the kernel with the reference on n points; return the counts."""
-    setting = SETTINGS[name]
+    physics, flip = SETTINGS[name]
     a, b, t_ref, conditioned, ref_s = reference(name, n, seed, workers, cache)
-    physics = {k: v for k, v in setting.items()}
     t0 = time.perf_counter()
-    got = kernels.flip_times(a, b, **physics, **kernel_kw)
+    got = kernels.flip_times(a, b, physics, **flip, **kernel_kw)
     kernel_s = time.perf_counter() - t0
     same_verdict = np.isinf(got) == np.isinf(t_ref)
     close = np.where(np.isinf(t_ref), True, np.abs(np.where(np.isinf(got), 0, got) - t_ref) < 0.01)

@@ -15,8 +15,8 @@ import yaml
 from conftest import DaskCluster, chunk_bytes, store_arrays, wait_for
 from test_config import BAD_CONFIGS, expected_message
 
-from pipeline import cli
 from pipeline.cli import main
+from pipeline.compute import cluster
 from pipeline.config import load_job
 from pipeline.store import done_tiles, lock_store
 from pipeline.tiling import plan_tiles
@@ -205,7 +205,7 @@ def test_run_on_a_scheduler(write_config, dask_cluster: DaskCluster) -> None:
 
 
 def test_unreachable_scheduler(write_config, monkeypatch, capsys) -> None:
-    monkeypatch.setattr(cli, "CONNECT_TIMEOUT_S", 1)
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1)
     config = write_config()
     assert main(["run", str(config), "--scheduler", "tcp://127.0.0.1:9"]) == 1
     assert "cannot reach the scheduler" in capsys.readouterr().err
@@ -240,7 +240,7 @@ def test_run_says_when_a_symmetric_window_loses_its_mirror_pairs(
     write_config, capsys: pytest.CaptureFixture[str], caplog: pytest.LogCaptureFixture
 ) -> None:
     config = write_config(grid={"resolution": [30, 32], "tile": 8})
-    with caplog.at_level("WARNING", logger="pipeline.scheduler"):
+    with caplog.at_level("WARNING", logger="pipeline.compute.scheduler"):
         assert main(["run", str(config)]) == 0
     lines = [line for line in capsys.readouterr().out.splitlines() if "does not divide" in line]
     assert lines == [

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from pipeline.colours import (
+from pipeline.pictures.colours import (
     FLIPPED,
     NO_FLIP,
     NO_FLIP_RGBA,

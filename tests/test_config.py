@@ -108,24 +108,23 @@ def test_default_tolerances_are_part_of_the_result(tmp_path: Path) -> None:
 
 def test_kernel_keywords(tmp_path: Path) -> None:
     job = load_job(tiny_config(tmp_path / "a.zarr", integrator={"rtol": 1e-9}))
+    seed = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
     assert job.kernel_kwargs() == {
-        "model": "point",
-        "g": 9.81,
-        "length": 1.0,
-        "mass": 1.0,
+        "physics": seed,
         "t_max": 3.0,
         "pendulum": "second",
         "flip_angle": math.pi,
         "rtol": 1e-9,
         "atol": kernels.default_tolerance("second"),  # unset: the kernel's default, written out
     }
-    assert job.island_kwargs() == {
-        "model": "point",
-        "g": 9.81,
-        "length": 1.0,
-        "mass": 1.0,
-        "pendulum": "second",
-    }
+    assert job.island_kwargs() == {"physics": seed, "pendulum": "second"}
+
+
+def test_physics_becomes_one_kernel_value(tmp_path: Path) -> None:
+    physics = {"model": "rod", "g": 1.0, "length": 2.0, "mass": 3.0, "mass2": 0.5}
+    job = load_job(tiny_config(tmp_path / "a.zarr", physics=physics))
+    assert job.physics.pendulum() == kernels.Pendulum(**physics)
+    assert job.physics.pendulum().arm2 == (2.0, 0.5)
 
 
 def test_tile_forms(tmp_path: Path) -> None:

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from numba import njit
 
 import kernels
-from kernels.dynamics import accelerations, coefficients
+from kernels.dynamics import Pendulum, accelerations
 
 angle = st.floats(min_value=-4.0, max_value=4.0)
 rate = st.floats(min_value=-20.0, max_value=20.0)
@@ -20,11 +20,11 @@ def _acc(th1, th2, w1, w2, c):
 
 def test_point_and_rod_coefficients():
     m, ln, g = 2.0, 0.5, 9.81
-    assert coefficients("point", g, ln, m) == pytest.approx(
+    assert Pendulum("point", g, ln, m).coefficients() == pytest.approx(
         (2 * m * ln**2, m * ln**2, m * ln**2, 2 * m * g * ln, m * g * ln)
     )
     # Uniform rods: a = l/2, I = m l^2 / 12.
-    assert coefficients("rod", g, ln, m) == pytest.approx(
+    assert Pendulum("rod", g, ln, m).coefficients() == pytest.approx(
         (4 * m * ln**2 / 3, m * ln**2 / 2, m * ln**2 / 3, 1.5 * m * g * ln, 0.5 * m * g * ln)
     )
 
@@ -42,14 +42,14 @@ def test_equal_point_masses_match_the_closed_form(th1, th2, w1, w2):
         - 2 * math.sin(d) * (w2**2 * ln + w1**2 * ln * math.cos(d))
     ) / den
     a2 = 2 * math.sin(d) * (2 * w1**2 * ln + 2 * g * math.cos(th1) + w2**2 * ln * math.cos(d)) / den
-    got = _acc(th1, th2, w1, w2, np.array(coefficients("point", g, ln, 0.7)))
+    got = _acc(th1, th2, w1, w2, np.array(Pendulum("point", g, ln, 0.7).coefficients()))
     assert got == pytest.approx((a1, a2), rel=1e-12, abs=1e-11)
 
 
 @settings(max_examples=200, deadline=None)
 @given(angle, angle, rate, rate, st.sampled_from(["point", "rod"]))
 def test_accelerations_solve_the_euler_lagrange_system(th1, th2, w1, w2, model):
-    c = coefficients(model, 9.81, 1.0, 1.0, length2=0.6, mass2=1.7)
+    c = Pendulum(model, 9.81, 1.0, 1.0, length2=0.6, mass2=1.7).coefficients()
     big_a, big_b, big_c, big_p, big_q = c
     d = th1 - th2
     lhs = np.array([[big_a, big_b * math.cos(d)], [big_b * math.cos(d), big_c]])
@@ -76,8 +76,19 @@ def test_energy_at_rest_is_potential():
         ({"length": -1.0}, "length"),
         ({"mass": float("nan")}, "mass"),
         ({"mass2": 0.0}, "mass2"),
+        ({"length2": "1"}, "length2"),
+        ({"g": True}, "g"),
     ],
 )
 def test_bad_physics_names_the_argument(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
-        coefficients(**{"model": "point", **kwargs})
+        Pendulum(**kwargs)
+
+
+def test_pendulum_is_a_frozen_value():
+    physics = Pendulum(length2=1.0)
+    with pytest.raises(AttributeError):
+        physics.g = 1.0  # type: ignore[misc]
+    # Equal arms written out or left implicit are the same pendulum to the kernels.
+    assert physics.coefficients() == Pendulum().coefficients()
+    assert physics.arm2 == (1.0, 1.0)

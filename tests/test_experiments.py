@@ -9,21 +9,27 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipeline.colours import NO_FLIP_RGBA, ColourScale, shade_classes
+import kernels
 from pipeline.experiments import (
     diverge,
-    evolution_frames,
     fit_growth_rate,
     island_equation,
     plot_divergence,
     plot_energetics,
     state_separation,
-    write_gif,
     write_swing_gif,
 )
-from pipeline.render import Frame, aggregate_map, open_map, read_map_info
+from pipeline.pictures import (
+    Frame,
+    aggregate_map,
+    evolution_frames,
+    open_map,
+    read_map_info,
+    write_gif,
+)
+from pipeline.pictures.colours import NO_FLIP_RGBA, ColourScale, shade_classes
 
-POINT = {"model": "point", "g": 9.81, "length": 1.0, "mass": 1.0}
+POINT = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
 
 
 def frames_of(path: Path) -> list[np.ndarray]:
@@ -44,7 +50,7 @@ def frames_of(path: Path) -> list[np.ndarray]:
     ],
 )
 def test_island_equations_are_the_seeds_and_heyls(model: str, pendulum: str, equation: str):
-    assert island_equation(POINT | {"model": model}, pendulum) == equation
+    assert island_equation(kernels.Pendulum(model=model), pendulum) == equation
 
 
 def test_energetics_figure_is_a_png(tmp_path: Path) -> None:
@@ -90,12 +96,12 @@ def test_swing_gif_has_the_frames_asked_for_and_starts_horizontal(tmp_path: Path
 
 @pytest.fixture(scope="module")
 def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from pipeline.compute import run_job
     from pipeline.config import load_job
-    from pipeline.scheduler import run_job
 
     job = load_job(
         {
-            "physics": POINT,
+            "physics": {"model": "point", "g": 9.81, "length": 1.0, "mass": 1.0},
             "flip": {"t_max": 6.0},
             "grid": {"theta1": ["-pi", "pi"], "theta2": ["-pi", "pi"], "resolution": [32, 32]},
             "store": str(tmp_path_factory.mktemp("experiments") / "map.zarr"),

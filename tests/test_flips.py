@@ -7,52 +7,46 @@ from hypothesis import strategies as st
 from naive import scipy_flip
 
 import kernels
-from kernels.dynamics import coefficients
-from kernels.flips import time_scale
-from kernels.lanes import LANES, crossing, flip_times_core
+from kernels.flip_core import LANES, crossing, flip_times_core
 
-SEED = dict(model="point", g=9.81, length=1.0, mass=1.0)
+SEED = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
+ROD = kernels.Pendulum(model="rod", g=1.0, length=1.0)
 start = st.floats(min_value=-3.1, max_value=3.1)
 starts = st.lists(st.tuples(start, start), min_size=1, max_size=3 * LANES)
+TWO_PI = 2 * math.pi
 
 CASES = {
-    # name: (physics and flip rule, scipy's watched indices)
-    "point-second": (dict(SEED, pendulum="second", t_max=8.0), (1,)),
-    "point-first": (dict(SEED, pendulum="first", t_max=8.0), (0,)),
-    "point-either": (dict(SEED, pendulum="either", t_max=8.0), (0, 1)),
-    "rod-either": (dict(model="rod", g=1.0, length=1.0, pendulum="either", t_max=25.0), (0, 1)),
-    "rod-second": (dict(model="rod", g=1.0, length=1.0, pendulum="second", t_max=25.0), (1,)),
-    "rod-first": (dict(model="rod", g=1.0, length=1.0, pendulum="first", t_max=25.0), (0,)),
-    "point-second-2pi": (
-        dict(SEED, pendulum="second", t_max=10.0, flip_angle=2 * math.pi),
+    # name: (physics, flip rule, scipy's watched indices)
+    "point-second": (SEED, dict(pendulum="second", t_max=8.0), (1,)),
+    "point-first": (SEED, dict(pendulum="first", t_max=8.0), (0,)),
+    "point-either": (SEED, dict(pendulum="either", t_max=8.0), (0, 1)),
+    "rod-either": (ROD, dict(pendulum="either", t_max=25.0), (0, 1)),
+    "rod-second": (ROD, dict(pendulum="second", t_max=25.0), (1,)),
+    "rod-first": (ROD, dict(pendulum="first", t_max=25.0), (0,)),
+    "point-second-2pi": (SEED, dict(pendulum="second", t_max=10.0, flip_angle=TWO_PI), (1,)),
+    "point-first-2pi": (SEED, dict(pendulum="first", t_max=10.0, flip_angle=TWO_PI), (0,)),
+    "rod-either-2pi": (ROD, dict(pendulum="either", t_max=30.0, flip_angle=TWO_PI), (0, 1)),
+    "unequal-second": (
+        kernels.Pendulum(mass2=0.5, length2=0.7),
+        dict(pendulum="second", t_max=8.0),
         (1,),
     ),
-    "point-first-2pi": (dict(SEED, pendulum="first", t_max=10.0, flip_angle=2 * math.pi), (0,)),
-    "rod-either-2pi": (
-        dict(model="rod", g=1.0, length=1.0, pendulum="either", t_max=30.0, flip_angle=2 * math.pi),
-        (0, 1),
-    ),
-    "unequal-second": (dict(SEED, mass2=0.5, length2=0.7, pendulum="second", t_max=8.0), (1,)),
 }
 
 
-def _physics(kw):
-    return {k: kw[k] for k in ("model", "g", "length", "mass", "mass2", "length2") if k in kw}
-
-
-def _outside_island(kw, n, seed):
+def _outside_island(physics, kw, n, seed):
     rng = np.random.default_rng(seed)
     a, b = rng.uniform(-math.pi, math.pi, (2, 8 * n))
-    keep = ~kernels.never_flips(a, b, pendulum=kw["pendulum"], **_physics(kw))
+    keep = ~kernels.never_flips(a, b, physics, pendulum=kw["pendulum"])
     return a[keep][:n], b[keep][:n]
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_agrees_with_scipy_dop853(case):
-    kw, watch = CASES[case]
-    a, b = _outside_island(kw, 8, seed=len(case))
-    got = kernels.flip_times(a, b, **kw)
-    c = coefficients(**_physics(kw))
+    physics, kw, watch = CASES[case]
+    a, b = _outside_island(physics, kw, 8, seed=len(case))
+    got = kernels.flip_times(a, b, physics, **kw)
+    c = physics.coefficients()
     angle = kw.get("flip_angle", math.pi)
     checked = 0
     for i in range(a.size):
@@ -70,11 +64,11 @@ def test_agrees_with_scipy_dop853(case):
     assert checked >= 6
 
 
-def _integrate_every_point(a, b, kw):
+def _integrate_every_point(a, b, physics, kw):
     # The lane core on every point: no island shortcut, no mirror de-duplication.
-    c = coefficients(**_physics(kw))
+    c = physics.coefficients()
     out = np.empty(a.size)
-    tau = time_scale(c)
+    tau = physics.time_scale()
     tol = kernels.default_tolerance(kw["pendulum"])
     watch1, watch2 = kw["pendulum"] != "second", kw["pendulum"] != "first"
     flip_times_core(
@@ -88,12 +82,12 @@ def _integrate_every_point(a, b, kw):
 @given(starts, st.sampled_from(["second", "first", "either"]))
 def test_mirror_symmetry_is_bit_exact(points, pendulum):
     a, b = np.array(points).T
-    kw = dict(SEED, t_max=6.0, pendulum=pendulum)
+    kw = dict(t_max=6.0, pendulum=pendulum)
     # The core itself, not the wrapper: the wrapper integrates one point of each mirrored pair.
-    mirrored = _integrate_every_point(-a, -b, kw)
-    np.testing.assert_array_equal(mirrored, _integrate_every_point(a, b, kw))
+    mirrored = _integrate_every_point(-a, -b, SEED, kw)
+    np.testing.assert_array_equal(mirrored, _integrate_every_point(a, b, SEED, kw))
     # ...and the wrapper's answer for both is that same value.
-    both = kernels.flip_times(np.concatenate([a, -a]), np.concatenate([b, -b]), **kw)
+    both = kernels.flip_times(np.concatenate([a, -a]), np.concatenate([b, -b]), SEED, **kw)
     np.testing.assert_array_equal(both, np.concatenate([mirrored, mirrored]))
 
 
@@ -101,15 +95,15 @@ def test_mirror_symmetry_is_bit_exact(points, pendulum):
 @given(starts, st.randoms(use_true_random=False))
 def test_result_is_independent_of_batch(points, rnd):
     a, b = np.array(points).T
-    kw = dict(SEED, t_max=6.0, pendulum="either")
-    whole = kernels.flip_times(a, b, **kw)
+    kw = dict(t_max=6.0, pendulum="either")
+    whole = kernels.flip_times(a, b, SEED, **kw)
     order = list(range(a.size))
     rnd.shuffle(order)
-    shuffled = kernels.flip_times(a[order], b[order], **kw)
+    shuffled = kernels.flip_times(a[order], b[order], SEED, **kw)
     np.testing.assert_array_equal(shuffled, whole[order])
     alone = rnd.randrange(a.size)
     np.testing.assert_array_equal(
-        kernels.flip_times(a[alone : alone + 1], b[alone : alone + 1], **kw),
+        kernels.flip_times(a[alone : alone + 1], b[alone : alone + 1], SEED, **kw),
         whole[alone : alone + 1],
     )
 
@@ -119,11 +113,12 @@ def test_result_is_independent_of_batch(points, rnd):
 def test_either_is_the_earlier_of_first_and_second(points, model):
     a, b = np.array(points).T
     # One tolerance for all three (their defaults differ), so the trajectories are the same.
-    kw = dict(model=model, g=9.81, length=1.0, t_max=6.0, rtol=1e-10, atol=1e-10)
-    first = kernels.flip_times(a, b, pendulum="first", **kw)
-    second = kernels.flip_times(a, b, pendulum="second", **kw)
+    physics = kernels.Pendulum(model=model)
+    kw = dict(t_max=6.0, rtol=1e-10, atol=1e-10)
+    first = kernels.flip_times(a, b, physics, pendulum="first", **kw)
+    second = kernels.flip_times(a, b, physics, pendulum="second", **kw)
     np.testing.assert_array_equal(
-        kernels.flip_times(a, b, pendulum="either", **kw), np.minimum(first, second)
+        kernels.flip_times(a, b, physics, pendulum="either", **kw), np.minimum(first, second)
     )
 
 
@@ -131,8 +126,8 @@ def test_either_is_the_earlier_of_first_and_second(points, model):
 @given(starts)
 def test_a_full_turn_comes_after_passing_the_top(points):
     a, b = np.array(points).T
-    over = kernels.flip_times(a, b, **SEED, t_max=8.0)
-    turn = kernels.flip_times(a, b, **SEED, t_max=8.0, flip_angle=2 * math.pi)
+    over = kernels.flip_times(a, b, SEED, t_max=8.0)
+    turn = kernels.flip_times(a, b, SEED, t_max=8.0, flip_angle=TWO_PI)
     assert np.all(turn >= over)
     assert np.all(np.isinf(over) <= np.isinf(turn))
 
@@ -142,15 +137,15 @@ def test_a_full_turn_comes_after_passing_the_top(points):
 def test_island_points_never_flip_when_integrated(model, pendulum):
     # Bypass the wrapper's island shortcut: integrate island points near the boundary and check
     # that the dynamics (not the shortcut) keeps them from flipping.
-    kw = dict(model=model, g=9.81, length=1.0, mass=1.0, pendulum=pendulum)
+    physics = kernels.Pendulum(model=model)
     rng = np.random.default_rng(3)
     a, b = rng.uniform(-math.pi, math.pi, (2, 40000))
-    margin = kernels.island_margin(a, b, **kw)
-    p = coefficients(model, 9.81, 1.0, 1.0)[3]
-    near = kernels.never_flips(a, b, **kw) & (margin < 0.05 * p)
+    margin = kernels.island_margin(a, b, physics, pendulum=pendulum)
+    p = physics.coefficients()[3]
+    near = kernels.never_flips(a, b, physics, pendulum=pendulum) & (margin < 0.05 * p)
     a, b = a[near][:LANES], b[near][:LANES]
     assert a.size == LANES
-    out = _integrate_every_point(a, b, dict(kw, t_max=25.0))
+    out = _integrate_every_point(a, b, physics, dict(pendulum=pendulum, t_max=25.0))
     assert np.all(np.isinf(out))
 
 
@@ -167,7 +162,7 @@ def test_grazing_flip_inside_a_step():
 
 
 def test_already_over_flips_at_zero_and_island_is_inf():
-    t = kernels.flip_times(np.array([0.1, 0.0, 3.0]), np.array([math.pi, 0.2, 0.1]), **SEED)
+    t = kernels.flip_times(np.array([0.1, 0.0, 3.0]), np.array([math.pi, 0.2, 0.1]), SEED)
     assert t[0] == 0.0
     assert math.isinf(t[1])
     assert 0 < t[2] < 25
@@ -182,11 +177,9 @@ def test_already_over_flips_at_zero_and_island_is_inf():
         (dict(theta1=[[0.1]], theta2=[[0.1]]), "theta1"),
         (dict(t_max=0.0), "t_max"),
         (dict(t_max=-1.0), "t_max"),
-        (dict(model="spring"), "model"),
         (dict(pendulum="third"), "pendulum"),
         (dict(flip_angle=-1.0), "flip_angle"),
         (dict(rtol=0.0), "rtol"),
-        (dict(g=-9.81), "g"),
     ],
 )
 def test_bad_arguments_raise_value_error_naming_them(kwargs, field):
@@ -199,9 +192,9 @@ def test_bad_arguments_raise_value_error_naming_them(kwargs, field):
 @given(starts, st.sampled_from(["point", "rod"]), st.floats(0.2, 5.0), st.floats(0.2, 5.0))
 def test_either_island_is_where_both_cannot_flip(points, model, mass2, length2):
     a, b = np.array(points).T
-    kw = dict(model=model, mass2=mass2, length2=length2)
-    first = kernels.never_flips(a, b, pendulum="first", **kw)
-    second = kernels.never_flips(a, b, pendulum="second", **kw)
+    physics = kernels.Pendulum(model=model, mass2=mass2, length2=length2)
+    first = kernels.never_flips(a, b, physics, pendulum="first")
+    second = kernels.never_flips(a, b, physics, pendulum="second")
     np.testing.assert_array_equal(
-        kernels.never_flips(a, b, pendulum="either", **kw), first & second
+        kernels.never_flips(a, b, physics, pendulum="either"), first & second
     )

@@ -11,8 +11,8 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+from pipeline.compute import run_job
 from pipeline.config import load_job
-from pipeline.scheduler import run_job
 
 NOTEBOOK = Path(__file__).parents[1] / "scripts" / "explore.ipynb"
 

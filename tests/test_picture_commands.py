@@ -11,10 +11,10 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from pipeline.cli import app
-from pipeline.colours import PENDING_RGBA, shade_times
+from pipeline.compute import run_job
 from pipeline.config import load_job
-from pipeline.render import open_map, read_map_info
-from pipeline.scheduler import run_job
+from pipeline.pictures import open_map, read_map_info, shade_times
+from pipeline.pictures.colours import PENDING_RGBA
 
 runner = CliRunner()
 COMMANDS = ["render", "pyramid", "zoom", "energetics", "perturbation", "evolution"]
@@ -54,7 +54,7 @@ def decode(path: Path) -> np.ndarray:
 def test_every_command_has_help_with_an_example(command: str) -> None:
     result = invoke(command, "--help")
     assert result.exit_code == 0
-    assert "Example: dpfractal " + command in result.output
+    assert "Example:  dpfractal " + command in result.output
 
 
 def test_render_writes_every_size_and_a_legend(store: Path, tmp_path: Path) -> None:
@@ -150,7 +150,7 @@ def test_zoom_computes_the_window_afresh_and_renders_it(store: Path, tmp_path: P
     assert dataset["flip_time"].shape == (18, 22)  # rows keep the window's aspect ratio
     assert np.isfinite(dataset["flip_time"].values).any()
     info = read_map_info(dataset)
-    assert info.physics["model"] == "point" and info.t_max == 6.0
+    assert info.physics.model == "point" and info.t_max == 6.0
     assert float(dataset["theta1"][0]) == pytest.approx(1.1 + 1.1 / 22 / 2)
     (path,) = tmp_path.glob("map-bud-22-log-22x18.png")
     assert np.array_equal(

@@ -14,17 +14,21 @@ from hypothesis import given
 from hypothesis import strategies as st
 from PIL import Image
 
+from pipeline.compute import run_job
 from pipeline.config import load_job
-from pipeline.pyramid import (
+from pipeline.pictures import (
+    Frame,
+    Window,
     max_zoom,
     open_levels,
+    open_map,
     plan_levels,
-    plan_tiles,
+    plan_xyz_tiles,
+    read_map_info,
+    render_frame,
     write_pyramid,
     write_tiles,
 )
-from pipeline.render import Frame, Window, open_map, read_map_info, render_frame
-from pipeline.scheduler import run_job
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +62,7 @@ def test_levels_halve_rounding_up_until_one_tile_holds_the_map(
 
 @given(zoom=st.integers(0, 4))
 def test_tiles_of_a_zoom_cover_the_extent_without_overlap(zoom: int) -> None:
-    tiles = plan_tiles(Window((-np.pi, np.pi), (-np.pi, np.pi)), zoom)
+    tiles = plan_xyz_tiles(Window((-np.pi, np.pi), (-np.pi, np.pi)), zoom)
     assert len(tiles) == 4**zoom
     area = sum(
         (t.window.theta1[1] - t.window.theta1[0]) * (t.window.theta2[1] - t.window.theta2[0])

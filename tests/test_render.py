@@ -10,14 +10,11 @@ import pytest
 import zarr
 from PIL import Image
 
-from pipeline.colours import NO_FLIP_RGBA, PENDING_RGBA, ColourScale, shade_times
+import kernels
+from pipeline.compute import run_job
 from pipeline.config import load_job
-from pipeline.island import island_margin
-from pipeline.legend import write_legend
-from pipeline.render import (
-    ISLAND_RGBA,
+from pipeline.pictures import (
     Frame,
-    StoreError,
     Window,
     cells_window,
     fit_size,
@@ -25,9 +22,12 @@ from pipeline.render import (
     read_map_info,
     render_frame,
     window_cells,
+    write_legend,
     write_png,
 )
-from pipeline.scheduler import run_job
+from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA, ColourScale, shade_times
+from pipeline.pictures.raster import ISLAND_RGBA
+from pipeline.store import StoreError
 
 BUD = {"theta1": [1.1, 2.2], "theta2": [0.8, 1.7]}
 
@@ -96,7 +96,7 @@ def test_island_pixels_are_black_at_every_size(store: Path) -> None:
         rgba = render_frame([dataset], frame, info, info.colour_scale()).rgba[::-1]
         # Pixels wholly inside the island: all four corners are inside.
         edges = np.linspace(-np.pi, np.pi, width + 1)
-        corner = island_margin(edges[None, :], edges[:, None], info.physics) > 0
+        corner = kernels.island_margin(edges[None, :], edges[:, None], info.physics) > 0
         inside = corner[:-1, :-1] & corner[1:, :-1] & corner[:-1, 1:] & corner[1:, 1:]
         assert inside.sum() > 0.2 * width**2
         assert np.all(rgba[inside] == NO_FLIP_RGBA)
@@ -153,7 +153,7 @@ def test_island_overlay_traces_the_boundary_just_inside_it(store: Path) -> None:
     frame = Frame(info.extent, 96, 96)
     rgba = render_frame([dataset], frame, info, info.colour_scale(), island=True).rgba[::-1]
     theta1, theta2 = frame.pixel_centres()
-    inside = island_margin(theta1[None, :], theta2[:, None], info.physics) > 0
+    inside = kernels.island_margin(theta1[None, :], theta2[:, None], info.physics) > 0
     line = np.all(rgba == ISLAND_RGBA, axis=-1)
     assert line.sum() > 1.5 * 96  # two arcs from the bottom of the map to its top
     assert np.all(inside[line])

@@ -6,6 +6,7 @@ import math
 import os
 import shutil
 import signal
+import sys
 import threading
 from pathlib import Path
 
@@ -15,10 +16,11 @@ import xarray as xr
 from conftest import DaskCluster, chunk_bytes, store_arrays, tiny_config, wait_for
 
 import kernels
-from pipeline.cli import local_cluster
+from pipeline.compute import RunSummary, local_cluster, run_job
+from pipeline.compute.tasks import PRELOAD
 from pipeline.config import load_job
-from pipeline.scheduler import RunSummary, run_job
-from pipeline.store import STATUS_CANNOT_FLIP, STATUS_FLIPPED, STATUS_NO_FLIP, done_tiles
+from pipeline.metrics import STATUS_CANNOT_FLIP, STATUS_FLIPPED, STATUS_NO_FLIP
+from pipeline.store import done_tiles
 from pipeline.tiling import plan_tiles
 
 
@@ -127,21 +129,9 @@ def test_local_cluster_worker_counts(tmp_path: Path, workers: int) -> None:
     run_job(reference)
     job = reference.model_copy(update={"store": tmp_path / "local.zarr"})
     with local_cluster(workers) as cluster, Client(cluster) as client:
+        # Each worker imported the task module (and compiled kernels) before its first task.
+        preloaded = client.run(lambda: PRELOAD in sys.modules)
+        assert list(preloaded.values()) == [True] * workers
         summary = run_job(job, client)
     assert summary.workers == workers
     assert chunk_bytes(job.store) == chunk_bytes(reference.store)
-
-
-def test_a_kernel_nan_fails_the_task_naming_its_tile(tmp_path: Path) -> None:
-    # compute_task maps the kernel's output through tile_status before it writes anything.
-    from pipeline.scheduler import tile_status
-
-    tile = plan_tiles(_job(tmp_path / "s.zarr").grid)[6]
-    flip = np.full(tile.size, 1.25)
-    flip[7] = math.nan
-    with pytest.raises(ValueError, match=r"tile \(row 1, col 2; cells 8:16 x 16:24\) not written"):
-        tile_status(tile, flip, np.zeros(tile.size, dtype=bool))
-    flip[7] = math.inf
-    assert tile_status(tile, flip, np.zeros(tile.size, dtype=bool)).tolist() == (
-        [STATUS_FLIPPED] * 7 + [STATUS_NO_FLIP] + [STATUS_FLIPPED] * (tile.size - 8)
-    )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -12,8 +11,8 @@ import zarr
 from conftest import tiny_config
 
 from pipeline.config import load_job
+from pipeline.metrics import STATUS_MEANINGS
 from pipeline.store import (
-    STATUS_MEANINGS,
     StoreError,
     StoreLocked,
     StoreMismatch,
@@ -24,10 +23,15 @@ from pipeline.store import (
     lock_store,
     prepare_store,
     saved_job,
-    status_codes,
+    store_arrays,
     write_tile,
 )
 from pipeline.tiling import centres, mirror_of, plan_tiles
+
+
+def _write(job, tile, flip_time, status, mirror=None) -> None:
+    values = {"flip_time": flip_time, "status": status}
+    write_tile(job.store, tile, values, store_arrays(job), mirror=mirror)
 
 
 @pytest.fixture
@@ -60,22 +64,16 @@ def test_saved_job_follows_a_moved_store(job, tmp_path: Path) -> None:
     assert saved_job(moved) == job.model_copy(update={"store": moved})
 
 
-def test_status_codes() -> None:
-    flip = np.array([1.5, math.inf, math.inf, 0.25])
-    island = np.array([False, False, True, False])
-    assert status_codes(flip, island).tolist() == [1, 2, 3, 1]
-
-
 def test_tile_done_only_when_status_complete(job) -> None:
     create_store(job, "k-1")
     plan = plan_tiles(job.grid)
     tile, other = plan[0], plan[5]
     mirror = mirror_of(tile, job.grid)
     flip = np.arange(64, dtype=np.float64).reshape(8, 8)
-    write_tile(job.store, tile, flip, np.ones((8, 8), np.uint8), mirror=mirror)
+    _write(job, tile, flip, np.ones((8, 8), np.uint8), mirror=mirror)
     status = np.ones((8, 8), np.uint8)
     status[3, 4] = 0  # a tile with a pending cell is not done
-    write_tile(job.store, other, flip, status)
+    _write(job, other, flip, status)
     assert done_tiles(job.store, plan) == sorted([tile, mirror])
     group = zarr.open_group(job.store, mode="r")
     assert (group["flip_time"][mirror.rows, mirror.cols] == flip[::-1, ::-1]).all()
@@ -85,7 +83,7 @@ def test_corrupt_status_chunk_is_pending(job) -> None:
     create_store(job, "k-1")
     plan = plan_tiles(job.grid)
     for tile in plan[:2]:
-        write_tile(job.store, tile, np.zeros(tile.shape), np.ones(tile.shape, np.uint8))
+        _write(job, tile, np.zeros(tile.shape), np.ones(tile.shape, np.uint8))
     chunk = job.store / "status" / "c" / "0" / "1"
     chunk.write_bytes(chunk.read_bytes()[:5])  # a torn write, should the rename ever fail us
     assert done_tiles(job.store, plan) == [plan[0]]
@@ -95,7 +93,7 @@ def test_reader_sees_later_tiles(job) -> None:
     create_store(job, "k-1")
     ds = xr.open_zarr(job.store)  # opened before any tile is written
     tile = plan_tiles(job.grid)[0]
-    write_tile(job.store, tile, np.full(tile.shape, 2.5), np.ones(tile.shape, np.uint8))
+    _write(job, tile, np.full(tile.shape, 2.5), np.ones(tile.shape, np.uint8))
     assert (ds.flip_time.values[tile.rows, tile.cols] == 2.5).all()
 
 
@@ -103,7 +101,7 @@ def test_last_advanced(job) -> None:
     create_store(job, "k-1")
     assert last_advanced(job.store) is None
     tile = plan_tiles(job.grid)[0]
-    write_tile(job.store, tile, np.zeros(tile.shape), np.ones(tile.shape, np.uint8))
+    _write(job, tile, np.zeros(tile.shape), np.ones(tile.shape, np.uint8))
     assert last_advanced(job.store) is not None
 
 
@@ -139,12 +137,3 @@ def test_lock_is_exclusive(tmp_path: Path) -> None:
             with lock_store(path):
                 pass
     assert not is_locked(path)
-
-
-def test_status_codes_refuse_nan() -> None:
-    # NaN means "not computed" in the store: a kernel NaN must not become "no flip" (2).
-    flip = np.array([1.5, math.nan, math.inf, math.nan])
-    with pytest.raises(ValueError, match=r"NaN for 2 of 4 cells"):
-        status_codes(flip, np.zeros(4, dtype=bool))
-    with pytest.raises(ValueError, match="NaN"):
-        status_codes(flip, np.ones(4, dtype=bool))  # not even inside the island

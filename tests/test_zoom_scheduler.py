@@ -7,10 +7,9 @@ from pathlib import Path
 import pytest
 from conftest import DaskCluster, chunk_bytes, tiny_config
 
-from pipeline import cli
 from pipeline.cli import main
+from pipeline.compute import cluster, run_job
 from pipeline.config import load_job
-from pipeline.scheduler import run_job
 
 ZOOMS = {"bud": {"theta1": [1.1, 2.2], "theta2": [0.8, 1.7]}}
 
@@ -70,10 +69,10 @@ def test_zoom_workers_option_overrides_the_scheduler(
 def test_zoom_with_an_unreachable_scheduler_is_one_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.setattr(cli, "CONNECT_TIMEOUT_S", 1)
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1)
     store = _map(tmp_path, {"scheduler": "tcp://127.0.0.1:9"})
     capsys.readouterr()
-    assert main(["zoom", str(store), "bud", "--resolution", "22"]) == 2
+    assert main(["zoom", str(store), "bud", "--resolution", "22"]) == 1
     err = capsys.readouterr().err
     assert "cannot reach the scheduler at tcp://127.0.0.1:9" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -1,4 +1,4 @@
-"""The flip-time lane kernel: structure-of-arrays lanes advanced in lock step.
+"""The jitted flip-time core: structure-of-arrays lanes advanced in lock step.
 
 Each of LANES lanes holds one trajectory with its own time and step size. One sweep advances every
 lane by one DP5 step attempt in a single branch-free loop that LLVM vectorizes; a short scalar
@@ -13,7 +13,7 @@ from numba import njit
 
 from .dynamics import accelerations
 from .integrators import dense_angle, dp5_step, step_factor
-from .trig import FASTMATH
+from .jit import FLAGS
 
 LANES = 64
 _SAMPLES = 16  # dense-output samples per step when looking for a crossing
@@ -41,12 +41,12 @@ ENDED = 17 * LANES
 _FIELDS = 18
 
 
-@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(**FLAGS)
 def _excess(s, p0, p1, q0, q1, a0, a1, h, angle):
     return abs(dense_angle(s, p0, p1, q0, q1, a0, a1, h)) - angle
 
 
-@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(**FLAGS)
 def _bisect(lo, hi, p0, p1, q0, q1, a0, a1, h, angle):
     # Invariant: excess(lo) < 0 <= excess(hi); 60 halvings reach the limit of float64.
     for _ in range(60):
@@ -60,7 +60,7 @@ def _bisect(lo, hi, p0, p1, q0, q1, a0, a1, h, angle):
     return hi
 
 
-@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(**FLAGS)
 def crossing(p0, p1, q0, q1, a0, a1, h, angle):
     """First s in (0, 1] where |angle(s)| reaches `angle` within a step, or -1.0 if none.
 
@@ -99,7 +99,7 @@ def crossing(p0, p1, q0, q1, a0, a1, h, angle):
     return -1.0
 
 
-@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(**FLAGS)
 def _near(p0, p1, q0, q1, h, angle):
     # True when the angle may reach `angle` during the step: it ends over, or it turns round
     # (omega changes sign) close enough to the top that the turning point could be over it.
@@ -109,7 +109,7 @@ def _near(p0, p1, q0, q1, h, angle):
     return (a1 >= angle) | ((q0 * q1 <= 0.0) & (top + h * (abs(q0) + abs(q1)) >= angle))
 
 
-@njit(nogil=True, fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(nogil=True, **FLAGS)
 def flip_times_core(
     theta1, theta2, out, coeffs, t_max, watch1, watch2, angle, rtol, atol, h0, h_max
 ):
@@ -211,7 +211,7 @@ def flip_times_core(
                     active -= 1
 
 
-@njit(fastmath=FASTMATH, error_model="numpy", cache=True)
+@njit(**FLAGS)
 def _load(lane, point, j, i, theta1, theta2, h0, coeffs):
     # A fresh point in lane j: at rest at its starting angles, time 0, the first trial step.
     ca, cb, cc, cp, cq = coeffs

@@ -1,4 +1,4 @@
-"""A multiscale pyramid inside the store, and an XYZ PNG tile tree for web map viewers.
+"""A multiscale pyramid inside the store: coarser levels that renders of large windows read.
 
 Level 0 is the root's own arrays; level k (a group named "k") holds `flip_time` and `status`
 on a grid of ceil(n / 2**k) cells over the same extent. Each level cell takes the plurality
@@ -14,26 +14,18 @@ import logging
 import math
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import xarray as xr
 import zarr
 
-from pipeline.colours import FLIPPED, NO_FLIP, PENDING, ColourScale
-from pipeline.render import (
-    Frame,
-    MapInfo,
-    Window,
-    aggregate_map,
-    open_map,
-    preload,
-    read_map_info,
-    render_frame,
-    write_png,
-)
-from pipeline.store import last_advanced
+from pipeline.pictures.colours import FLIPPED, NO_FLIP, PENDING
+from pipeline.pictures.geometry import Frame
+from pipeline.pictures.maps import MapInfo, open_map, read_map_info
+from pipeline.pictures.raster import aggregate_map
+from pipeline.store import StoreLocation, last_advanced, open_store
+
+__all__ = ["TILE_PX", "open_levels", "plan_levels", "write_pyramid"]
 
 log = logging.getLogger(__name__)
 
@@ -44,16 +36,6 @@ MULTISCALES_VERSION = "0.1"
 _LEVEL_STATUS = {PENDING: 0, FLIPPED: 1, NO_FLIP: 2}
 
 
-@dataclass(frozen=True)
-class XYZTile:
-    """Tile x (left to right), y (top, high θ2, to bottom) at zoom z, and its window (rad)."""
-
-    z: int
-    x: int
-    y: int
-    window: Window
-
-
 def plan_levels(shape: tuple[int, int], tile: int = TILE_PX) -> list[tuple[int, int]]:
     """Shapes (rows, columns) of levels 1, 2, ...: halved (rounding up) until one tile holds it."""
     shapes = []
@@ -62,23 +44,6 @@ def plan_levels(shape: tuple[int, int], tile: int = TILE_PX) -> list[tuple[int, 
         rows, cols = math.ceil(rows / 2), math.ceil(cols / 2)
         shapes.append((rows, cols))
     return shapes
-
-
-def max_zoom(shape: tuple[int, int], tile: int = TILE_PX) -> int:
-    """The zoom at which one tile pixel is at most one cell."""
-    return max(0, math.ceil(math.log2(max(shape) / tile)))
-
-
-def plan_tiles(extent: Window, zoom: int) -> list[XYZTile]:
-    """All 4**zoom tiles of one zoom level over the map's extent."""
-    (a, b), (c, d) = extent.theta1, extent.theta2
-    n = 2**zoom
-    w1, w2 = (b - a) / n, (d - c) / n
-    return [
-        XYZTile(zoom, x, y, Window((a + x * w1, a + (x + 1) * w1), (d - (y + 1) * w2, d - y * w2)))
-        for x in range(n)
-        for y in range(n)
-    ]
 
 
 def _level_dataset(root: xr.Dataset, info: MapInfo, shape: tuple[int, int]) -> xr.Dataset:
@@ -107,16 +72,16 @@ def _level_dataset(root: xr.Dataset, info: MapInfo, shape: tuple[int, int]) -> x
 
 
 def write_pyramid(
-    path: str | Path, tile: int = TILE_PX, progress: Callable[[int], None] | None = None
+    location: StoreLocation, tile: int = TILE_PX, progress: Callable[[int], None] | None = None
 ) -> int:
     """Write levels 1, 2, ... into the store and the multiscales metadata; returns the count.
 
     Levels halve until one `tile` (cells) holds the whole level.
     """
-    path = Path(path)
-    root = open_map(path)
+    store = open_store(location)
+    root = open_map(store)
     # When the map last changed: a render ignores a pyramid older than its map.
-    advanced = last_advanced(path)
+    advanced = last_advanced(store)
     info = read_map_info(root)
     shapes = plan_levels(info.shape, tile)
     datasets = [{"path": ".", "level": 0, "shape": list(info.shape)}]
@@ -124,13 +89,13 @@ def write_pyramid(
         level_ds = _level_dataset(root, info, shape)
         chunks = {"theta2": min(TILE_PX, shape[0]), "theta1": min(TILE_PX, shape[1])}
         level_ds.chunk(chunks).to_zarr(
-            path, group=str(level), mode="w", zarr_format=3, consolidated=False
+            store.zarr_root(), group=str(level), mode="w", zarr_format=3, consolidated=False
         )
         datasets.append({"path": str(level), "level": level, "shape": list(shape)})
         log.info("pyramid level %d: %d x %d cells", level, shape[1], shape[0])
         if progress is not None:
             progress(level)
-    group = zarr.open_group(path, mode="r+")
+    group = zarr.open_group(store.zarr_root(), mode="r+")
     group.attrs["multiscales"] = [
         {
             "version": MULTISCALES_VERSION,
@@ -147,76 +112,32 @@ def write_pyramid(
     ]
     with warnings.catch_warnings():
         # zarr warns that consolidated metadata is not yet in the v3 spec; the store is
-        # consolidated (store.py does so), so it must be again to show the new groups.
+        # consolidated (store/layout.py does so), so it must be again to show the new groups.
         warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
-        zarr.consolidate_metadata(path)
+        zarr.consolidate_metadata(store.zarr_root())
     return len(shapes)
 
 
-def open_levels(path: str | Path) -> list[xr.Dataset]:
+def open_levels(location: StoreLocation) -> list[xr.Dataset]:
     """The store's pyramid, level 0 (the root) first.
 
     Only the root when no pyramid was written, or when the map gained tiles since (a warning).
     """
-    root = open_map(path)
+    store = open_store(location)
+    root = open_map(store)
     (multiscales,) = root.attrs.get("multiscales") or [{}]
     if not multiscales:
         return [root]
-    advanced = last_advanced(path)
+    advanced = last_advanced(store)
     if advanced is not None and multiscales.get("map_last_advanced") != advanced.isoformat():
         log.warning(
-            "%s: the pyramid predates the map's last tiles; rerun `dpfractal pyramid`", path
+            "%s: the pyramid predates the map's last tiles; rerun `dpfractal pyramid`",
+            store.location,
         )
         return [root]
     levels = [root]
     for entry in multiscales.get("datasets", [])[1:]:
-        levels.append(xr.open_zarr(path, group=entry["path"], consolidated=None))
+        levels.append(
+            xr.open_zarr(store.zarr_root(read_only=True), group=entry["path"], consolidated=None)
+        )
     return levels
-
-
-def write_tiles(
-    levels: list[xr.Dataset],
-    info: MapInfo,
-    scale: ColourScale,
-    out: str | Path,
-    island: bool = False,
-    zoom: int | None = None,
-    progress: Callable[[int], None] | None = None,
-) -> int:
-    """Write the XYZ tree `{z}/{x}/{y}.png` (256 px) for zooms 0..zoom; returns the tile count."""
-    out = Path(out)
-    zoom = max_zoom(info.shape) if zoom is None else zoom
-    tiles = [tile for z in range(zoom + 1) for tile in plan_tiles(info.extent, z)]
-    frames = [Frame(tile.window, TILE_PX, TILE_PX) for tile in tiles]
-    # Each level is read from the store once, not once per tile.
-    levels = preload(levels, frames)
-    for count, (tile, frame) in enumerate(zip(tiles, frames, strict=True), start=1):
-        picture = render_frame(levels, frame, info, scale, island=island)
-        write_png(picture.rgba, out / str(tile.z) / str(tile.x) / f"{tile.y}.png")
-        if progress is not None:
-            progress(count)
-    write_viewer(out, zoom)
-    return len(tiles)
-
-
-_VIEWER = """<!doctype html>
-<html><head><meta charset="utf-8"><title>dpfractal tiles</title>
-<link rel="stylesheet" href="https://unpkg.com/leaflet@1.9.4/dist/leaflet.css">
-<script src="https://unpkg.com/leaflet@1.9.4/dist/leaflet.js"></script>
-<style>html, body, #map {{ height: 100%; margin: 0; background: #000; }}</style>
-</head><body><div id="map"></div><script>
-// The map is one 256-unit square in Leaflet's flat CRS (no geography): theta1 across, theta2 up.
-const map = L.map("map", {{ crs: L.CRS.Simple, minZoom: 0, maxZoom: {max_zoom} + 3 }});
-L.tileLayer("{{z}}/{{x}}/{{y}}.png", {{
-  tileSize: 256, maxNativeZoom: {max_zoom}, noWrap: true, bounds: [[-256, 0], [0, 256]],
-}}).addTo(map);
-map.fitBounds([[-256, 0], [0, 256]]);
-</script></body></html>
-"""
-
-
-def write_viewer(out: str | Path, zoom: int) -> Path:
-    """A one-page Leaflet viewer (loads Leaflet from unpkg) beside the tile tree."""
-    path = Path(out) / "index.html"
-    path.write_text(_VIEWER.format(max_zoom=zoom))
-    return path

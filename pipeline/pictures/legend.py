@@ -14,7 +14,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from pipeline.colours import HEYL_BANDS, NO_FLIP_RGBA, PENDING_RGBA, ColourScale
+from pipeline.pictures.colours import HEYL_BANDS, NO_FLIP_RGBA, PENDING_RGBA, ColourScale
 
 
 def write_legend(scale: ColourScale, t_max: float, path: str | Path) -> Path:

@@ -1,12 +1,11 @@
-"""Run planned tile tasks in this process or on a dask cluster; each task writes its own tiles.
+"""Plan a job against its store and run the tile tasks here or on a dask cluster.
 
-The dask client is made by the caller (the CLI) and passed in; `client=None` computes the tiles
-here, one after another (tests, small zooms).
+The dask client is made by the caller (`cluster.cluster_client`, from the command line) and
+passed in; `client=None` computes the tiles here, one after another (tests, small zooms).
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import logging
 import time
@@ -14,61 +13,29 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-import numpy as np
-import numpy.typing as npt
 from distributed import Client, as_completed, fire_and_forget
 
 import kernels
+from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
 from pipeline.config import Job
-from pipeline.store import (
-    done_tiles,
-    lock_store,
-    prepare_store,
-    status_codes,
-    write_tile,
-)
-from pipeline.tiling import (
-    Task,
-    Tile,
-    centres,
-    lost_symmetry,
-    pending_tiles,
-    plan_tasks,
-    plan_tiles,
-)
+from pipeline.metrics import job_metrics, skip_mask
+from pipeline.store import done_tiles, lock_store, prepare_store
+from pipeline.tiling import TileTask, lost_symmetry, pending_tiles, plan_tasks, plan_tiles
 
 __all__ = [
-    "Progress",
+    "ProgressReporter",
     "RunSummary",
-    "TaskFailed",
-    "TaskStats",
-    "compute_task",
     "plan_job",
     "run_job",
     "run_tasks",
     "submit_job",
-    "tile_status",
 ]
 
 logger = logging.getLogger(__name__)
 
 
-class TaskFailed(RuntimeError):
-    """A tile task raised; the message names the tile and the error."""
-
-
-@dataclass(frozen=True)
-class TaskStats:
-    """What one task did: cells written and computed, seconds in the kernel and in zarr."""
-
-    points: int
-    computed: int
-    kernel_s: float
-    write_s: float
-
-
-class Progress(Protocol):
-    """Receives progress: `start` once with the work planned, `advance` after each task."""
+class ProgressReporter(Protocol):
+    """Hears progress: `start` once with the work planned, `advance` after each task."""
 
     def start(self, tasks: int, points: int) -> None: ...
 
@@ -104,49 +71,7 @@ class RunSummary:
         return self.write_s / self.capacity_s if self.capacity_s > 0 else 0.0
 
 
-def tile_status(
-    tile: Tile, flip_time: npt.NDArray[np.floating], island: npt.NDArray[np.bool_]
-) -> npt.NDArray[np.uint8]:
-    """Status codes of one tile's cells; raises ValueError naming the tile if the kernel gave NaN.
-
-    Writing such a tile would store NaN (pending) beside a non-zero status (complete), so the
-    task fails instead and the tile stays pending.
-    """
-    try:
-        return status_codes(flip_time, island)
-    except ValueError as exc:
-        raise ValueError(
-            f"tile (row {tile.row}, col {tile.col}; cells {tile.row_start}:{tile.row_stop} x "
-            f"{tile.col_start}:{tile.col_stop}) not written: {exc}"
-        ) from None
-
-
-def compute_task(task: Task, job: Job) -> TaskStats:
-    """Compute one tile with the kernel and write it (and its mirror) into the job's store."""
-    tile = task.tile
-    n_rows, n_cols = job.grid.shape
-    theta1, theta2 = np.meshgrid(
-        centres(job.grid.theta1, n_cols, tile.col_start, tile.col_stop),
-        centres(job.grid.theta2, n_rows, tile.row_start, tile.row_stop),
-    )
-    theta1, theta2 = theta1.ravel(), theta2.ravel()
-    start = time.perf_counter()
-    flip_time = kernels.flip_times(theta1, theta2, **job.kernel_kwargs())
-    island = kernels.never_flips(theta1, theta2, **job.island_kwargs())
-    kernel_s = time.perf_counter() - start
-    status = tile_status(tile, flip_time, island)
-    write_tile(
-        job.store, tile, flip_time.reshape(tile.shape), status.reshape(tile.shape), task.mirror
-    )
-    return TaskStats(
-        points=task.points,
-        computed=tile.size,
-        kernel_s=kernel_s,
-        write_s=time.perf_counter() - start - kernel_s,
-    )
-
-
-def _task_key(job: Job, task: Task) -> str:
+def _task_key(job: Job, task: TileTask) -> str:
     # Deterministic keys: the same tile of one store submitted twice runs once on a cluster,
     # while the same job aimed at two stores stays two sets of tasks.
     store = hashlib.sha256(f"{job.store}:{job.result_hash()}".encode()).hexdigest()[:12]
@@ -154,7 +79,10 @@ def _task_key(job: Job, task: Task) -> str:
 
 
 def run_tasks(
-    job: Job, tasks: Sequence[Task], client: Client | None = None, progress: Progress | None = None
+    job: Job,
+    tasks: Sequence[TileTask],
+    client: Client | None = None,
+    progress: ProgressReporter | None = None,
 ) -> list[TaskStats]:
     """Run tasks (largest first as planned) here or on `client`; return their stats."""
     results = []
@@ -184,15 +112,17 @@ def run_tasks(
     return results
 
 
-def plan_job(job: Job) -> tuple[int, int, list[Task]]:
+def plan_job(job: Job) -> tuple[int, int, list[TileTask]]:
     """(tiles in the map, tiles already done, tasks for the rest), from the store on disk."""
     plan = plan_tiles(job.grid)
     done = done_tiles(job.store, plan)
-    never_flips = functools.partial(kernels.never_flips, **job.island_kwargs())
-    return len(plan), len(done), plan_tasks(job.grid, pending_tiles(plan, done), never_flips)
+    skip = skip_mask(job, job_metrics(job))
+    return len(plan), len(done), plan_tasks(job.grid, pending_tiles(plan, done), skip)
 
 
-def run_job(job: Job, client: Client | None = None, progress: Progress | None = None) -> RunSummary:
+def run_job(
+    job: Job, client: Client | None = None, progress: ProgressReporter | None = None
+) -> RunSummary:
     """Compute the job's missing tiles into its store, creating or resuming it.
 
     Holds the store's lock throughout. Raises StoreLocked, StoreMismatch or StoreError.
@@ -229,6 +159,7 @@ def submit_job(job: Job, client: Client) -> int:
 
     The tasks write to the store themselves and run on after this client is gone.
     """
+
     with lock_store(job.store):
         prepare_store(job, kernels.KERNEL_VERSION)
         _, _, tasks = plan_job(job)

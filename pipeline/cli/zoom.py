@@ -1,0 +1,96 @@
+"""The zoom command: compute a named window of a stored map afresh, finer, and render it."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from pipeline.cli.jobs import say_cluster_started
+from pipeline.cli.options import CommandError, IslandOpt, OutOpt, SchemeOpt, StoreArg
+from pipeline.cli.pictures import colour_scale, default_out, open_store_map, write_renders
+from pipeline.cli.progress import JobProgress, console
+from pipeline.compute import RunSummary, cluster_client, run_job
+from pipeline.config import Cluster, Job, load_job
+from pipeline.store import saved_job
+
+__all__ = ["COMMANDS", "zoom"]
+
+
+def zoom(
+    store: StoreArg,
+    name: Annotated[str, typer.Argument(help="A zoom window named in the store's job.")],
+    resolution: Annotated[int, typer.Option(help="Cells along θ1 of the new map.")] = 512,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            min=0,
+            help="Local worker processes; 0 computes here (default: the job's cluster, its "
+            "scheduler included).",
+        ),
+    ] = None,
+    scheme: SchemeOpt = "log",
+    island: IslandOpt = False,
+    out: OutOpt = None,
+) -> None:
+    """Compute a zoom window afresh at a new resolution (its own store), then render it."""
+    _, info = open_store_map(store)
+    if name not in info.zooms:
+        known = ", ".join(sorted(info.zooms)) or "none"
+        raise CommandError(f"the store's job has no zoom {name!r} (it has: {known})")
+    if resolution < 1:
+        raise CommandError(f"--resolution: expected a positive number, got {resolution}")
+    zoom_job = _zoom_job(saved_job(store), name, resolution)
+    rows = zoom_job.grid.resolution[1]
+    console.print(f"computing {resolution} x {rows} cells of {name!r} into {zoom_job.store}")
+    summary = _run_zoom(zoom_job, workers)
+    if summary.tasks == 0:
+        console.print(f"{zoom_job.store} was already complete")
+    else:
+        console.print(f"computed {summary.computed:,} cells in {summary.wall_s:.1f} s")
+    levels, zoom_info = open_store_map(zoom_job.store)
+    scale = colour_scale(zoom_info, scheme, "bmy", None)
+    write_renders(
+        zoom_job.store, levels, zoom_info, scale, default_out(store, out), [], True, island
+    )
+
+
+def _zoom_job(job: Job, name: str, resolution: int) -> Job:
+    # The window at `resolution` cells along θ1 (rows keep its aspect ratio), into a store
+    # beside the original named after the window and the resolution.
+    window = job.zooms[name]
+    aspect = (window.theta2[1] - window.theta2[0]) / (window.theta1[1] - window.theta1[0])
+    rows = max(1, round(resolution * aspect))
+    config = job.model_dump(mode="json")
+    config["grid"] |= {
+        "theta1": list(window.theta1),
+        "theta2": list(window.theta2),
+        "resolution": [resolution, rows],
+        "tile": [min(resolution, 256), min(rows, 256)],
+    }
+    stem = job.store.name.removesuffix(".zarr")
+    config["store"] = str(job.store.parent / f"{stem}-{name}-{resolution}.zarr")
+    config["zooms"] = {}
+    return load_job(config)
+
+
+def _run_zoom(job: Job, workers: int | None) -> RunSummary:
+    """Run a job on the job's scheduler, a LocalCluster of `workers`, or here (workers 0).
+
+    Without --workers the job's cluster settings decide; a job without any computes here.
+    """
+    if workers is not None:
+        cluster = Cluster(workers=workers)
+    elif job.cluster.scheduler is not None:
+        cluster = job.cluster
+    else:
+        cluster = Cluster(workers=job.cluster.workers or 0)
+    with (
+        cluster_client(cluster, started=say_cluster_started) as client,
+        JobProgress(job.store.name, console=console) as progress,
+    ):
+        return run_job(job, client=client, progress=progress)
+
+
+# (command, an example for its --help), registered by cli/app.py.
+COMMANDS = [(zoom, "dpfractal zoom out/seed.zarr bud --resolution 1024")]

@@ -1,0 +1,30 @@
+"""Computing a job: tile tasks (worker side), the scheduler that plans and runs them, and the
+one place a dask client or LocalCluster is made. Imports no rich, typer, xarray, datashader or
+matplotlib, so workers stay light.
+"""
+
+from pipeline.compute.cluster import ClusterUnreachable, cluster_client, local_cluster
+from pipeline.compute.scheduler import (
+    ProgressReporter,
+    RunSummary,
+    plan_job,
+    run_job,
+    run_tasks,
+    submit_job,
+)
+from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
+
+__all__ = [
+    "ClusterUnreachable",
+    "ProgressReporter",
+    "RunSummary",
+    "TaskFailed",
+    "TaskStats",
+    "cluster_client",
+    "compute_task",
+    "local_cluster",
+    "plan_job",
+    "run_job",
+    "run_tasks",
+    "submit_job",
+]

@@ -1,0 +1,97 @@
+"""The one place a dask client or LocalCluster is made; the command line asks for it here."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import sys
+import time
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING
+
+from pipeline.compute.tasks import PRELOAD
+from pipeline.config import Cluster
+from pipeline.errors import RunFailed
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
+
+__all__ = ["CONNECT_TIMEOUT_S", "ClusterUnreachable", "cluster_client", "local_cluster"]
+
+# Seconds to wait for a scheduler before giving up (distributed retries refused connections).
+CONNECT_TIMEOUT_S = 10
+
+
+class ClusterUnreachable(RunFailed):
+    """No scheduler answered at the address given."""
+
+
+@contextlib.contextmanager
+def _spawn_without_main_script() -> Iterator[None]:
+    """Keep spawned workers from re-running the `dpfractal` script's imports.
+
+    multiprocessing's spawn re-executes a script `__main__` in every child; for the console
+    script that imports the command line and the picture commands (datashader, matplotlib),
+    seconds per worker on 2 cores. Workers need only the task module, preloaded by name.
+    """
+    main_module = sys.modules.get("__main__")
+    path = getattr(main_module, "__file__", None)
+    if main_module is None or path is None or getattr(main_module, "__spec__", None) is not None:
+        yield  # `python -m ...` or an interactive session: nothing is re-executed by path
+        return
+    del main_module.__file__
+    try:
+        yield
+    finally:
+        main_module.__file__ = path
+
+
+def local_cluster(workers: int) -> LocalCluster:
+    """A LocalCluster of single-threaded worker processes, without a dashboard."""
+    from distributed import LocalCluster
+
+    with _spawn_without_main_script():
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            # The scheduler serves its HTTP routes even without a dashboard, by default on
+            # 8787, and warns when that port is taken; a free port on loopback avoids both.
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            # Import the task code (numba kernels included) while the cluster starts, not
+            # inside the first task's timing.
+            preload=[PRELOAD],
+            silence_logs=logging.WARNING,
+        )
+
+
+@contextlib.contextmanager
+def cluster_client(
+    cluster: Cluster, started: Callable[[int, float], None] | None = None
+) -> Iterator[Client | None]:
+    """A dask client for the settings: None (in-process), a LocalCluster's, or a scheduler's.
+
+    `started(workers, seconds)` hears when a LocalCluster is up. Raises ClusterUnreachable.
+    """
+    if cluster.scheduler is None and cluster.workers == 0:
+        yield None
+        return
+    from distributed import Client
+
+    if cluster.scheduler is not None:
+        try:
+            client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise ClusterUnreachable(
+                f"cannot reach the scheduler at {cluster.scheduler} ({exc})"
+            ) from None
+        with client:
+            yield client
+        return
+    start = time.perf_counter()
+    workers = cluster.workers or 1
+    with local_cluster(workers) as local, Client(local) as client:
+        if started is not None:
+            started(workers, time.perf_counter() - start)
+        yield client

@@ -1,0 +1,78 @@
+"""The worker side: one task computes one tile (and its mirror) and writes it to the store.
+
+This module is what workers import (the LocalCluster preloads it by name, `PRELOAD`), so it
+pulls in the kernels and zarr and nothing for drawing or the terminal.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from pipeline.config import Job
+from pipeline.errors import RunFailed
+from pipeline.metrics import Metric, job_metrics
+from pipeline.store import store_arrays, write_tile
+from pipeline.tiling import Tile, TileTask, centres
+
+__all__ = ["PRELOAD", "TaskFailed", "TaskStats", "compute_task", "compute_tile"]
+
+# The module a worker imports before its first task (numba kernels included), by name: no import
+# checker sees a string, so tests/test_layering.py checks that it names this module.
+PRELOAD = "pipeline.compute.tasks"
+
+
+class TaskFailed(RunFailed):
+    """A tile task raised; the message names the tile and the error."""
+
+
+@dataclass(frozen=True)
+class TaskStats:
+    """What one task did: cells written and computed, seconds in the kernel and in zarr."""
+
+    points: int
+    computed: int
+    kernel_s: float
+    write_s: float
+
+
+def compute_tile(job: Job, tile: Tile, metrics: Sequence[Metric]) -> dict[str, npt.NDArray]:
+    """Every array of `metrics` over one tile's cells, in the tile's shape.
+
+    A metric that rejects its own output (the kernel gave NaN, which the store reads as "not
+    computed") raises ValueError naming the tile, so the task fails and the tile stays pending.
+    """
+    n_rows, n_cols = job.grid.shape
+    theta1, theta2 = np.meshgrid(
+        centres(job.grid.theta1, n_cols, tile.col_start, tile.col_stop),
+        centres(job.grid.theta2, n_rows, tile.row_start, tile.row_stop),
+    )
+    theta1, theta2 = theta1.ravel(), theta2.ravel()
+    values: dict[str, npt.NDArray] = {}
+    for metric in metrics:
+        try:
+            values |= metric.compute(job, theta1, theta2)
+        except ValueError as exc:
+            raise ValueError(
+                f"tile (row {tile.row}, col {tile.col}; cells {tile.row_start}:{tile.row_stop} x "
+                f"{tile.col_start}:{tile.col_stop}) not written: {exc}"
+            ) from None
+    return {name: array.reshape(tile.shape) for name, array in values.items()}
+
+
+def compute_task(task: TileTask, job: Job) -> TaskStats:
+    """Compute one tile's metrics and write them (and the mirror's) into the job's store."""
+    start = time.perf_counter()
+    values = compute_tile(job, task.tile, job_metrics(job))
+    kernel_s = time.perf_counter() - start
+    write_tile(job.store, task.tile, values, store_arrays(job), task.mirror)
+    return TaskStats(
+        points=task.points,
+        computed=task.tile.size,
+        kernel_s=kernel_s,
+        write_s=time.perf_counter() - start - kernel_s,
+    )

@@ -1,0 +1,40 @@
+"""What one cell of the map stores: each `Metric` names its arrays and computes them.
+
+A job's store holds the arrays of its metrics, one zarr array each, written per tile in
+`write_order`; the last of them (`status`) marks the tile done. To add a per-cell quantity,
+write a `Metric` beside `flip_time.py` and list it in `job_metrics`.
+"""
+
+from pipeline.metrics.base import (
+    DONE_ARRAY,
+    ArraySpec,
+    Metric,
+    skip_mask,
+    write_order,
+)
+from pipeline.metrics.flip_time import (
+    FLIP_TIME,
+    STATUS_CANNOT_FLIP,
+    STATUS_FLIPPED,
+    STATUS_MEANINGS,
+    STATUS_NO_FLIP,
+    STATUS_PENDING,
+    status_codes,
+)
+from pipeline.metrics.selection import job_metrics
+
+__all__ = [
+    "DONE_ARRAY",
+    "FLIP_TIME",
+    "STATUS_CANNOT_FLIP",
+    "STATUS_FLIPPED",
+    "STATUS_MEANINGS",
+    "STATUS_NO_FLIP",
+    "STATUS_PENDING",
+    "ArraySpec",
+    "Metric",
+    "job_metrics",
+    "skip_mask",
+    "status_codes",
+    "write_order",
+]

@@ -1,0 +1,68 @@
+"""The flip-time metric: the first flip time of each cell and its status code."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+import kernels
+from pipeline.config import Job
+from pipeline.metrics.base import DONE_ARRAY, ArraySpec, Cells, Metric
+
+__all__ = [
+    "FLIP_TIME",
+    "STATUS_CANNOT_FLIP",
+    "STATUS_FLIPPED",
+    "STATUS_MEANINGS",
+    "STATUS_NO_FLIP",
+    "STATUS_PENDING",
+    "status_codes",
+]
+
+STATUS_PENDING = 0
+STATUS_FLIPPED = 1
+STATUS_NO_FLIP = 2
+STATUS_CANNOT_FLIP = 3
+STATUS_MEANINGS = {"0": "pending", "1": "flipped", "2": "no flip by t_max", "3": "cannot flip"}
+
+
+def status_codes(
+    flip_time: npt.NDArray[np.float64], island: npt.NDArray[np.bool_]
+) -> npt.NDArray[np.uint8]:
+    """Per-cell status from flip times (s, inf = none) and the energy island mask.
+
+    Raises ValueError on NaN: in the store NaN means "not computed", so it has no status.
+    """
+    nan = np.isnan(flip_time)
+    if nan.any():
+        raise ValueError(
+            f"the kernel returned NaN for {int(nan.sum())} of {nan.size} cells "
+            "(NaN means 'not computed' in the store)"
+        )
+    status = np.where(np.isfinite(flip_time), STATUS_FLIPPED, STATUS_NO_FLIP).astype(np.uint8)
+    status[island] = STATUS_CANNOT_FLIP
+    return status
+
+
+def _island(job: Job, theta1: Cells, theta2: Cells) -> npt.NDArray[np.bool_]:
+    return kernels.never_flips(theta1, theta2, **job.island_kwargs())
+
+
+def _compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray]:
+    flip_time = kernels.flip_times(theta1, theta2, **job.kernel_kwargs())
+    return {"flip_time": flip_time, "status": status_codes(flip_time, _island(job, theta1, theta2))}
+
+
+FLIP_TIME = Metric(
+    name="flip_time",
+    arrays=(
+        ArraySpec("flip_time", "float32", np.float32(np.nan), "first flip time", "s"),
+        ArraySpec(
+            DONE_ARRAY, "uint8", 0, "0 pending, 1 flipped, 2 no flip by t_max, 3 cannot flip"
+        ),
+    ),
+    compute=_compute,
+    skip=_island,
+)

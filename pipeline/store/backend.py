@@ -1,0 +1,144 @@
+"""Where a store lives: the `StoreBackend` protocol and the local-folder backend.
+
+Everything the pipeline does to a store beyond zarr's own reads and writes goes through a
+backend: its zarr root, raw metadata reads, listing and clearing its top level, when a prefix
+was last written (for `status` and the pyramid), and the one-driver lock. A new kind of storage
+(object stores) is a new backend; nothing above this module joins paths.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import shutil
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+from zarr.abc.store import Store
+from zarr.storage import LocalStore
+
+from pipeline.store.errors import StoreLocked
+
+__all__ = ["LocalBackend", "StoreBackend", "StoreLocation", "open_store"]
+
+_LOCK_POLL_S = 0.02
+
+
+@runtime_checkable
+class StoreBackend(Protocol):
+    """One job's store on some storage; picklable, so tasks carry it to workers."""
+
+    @property
+    def location(self) -> str:
+        """How messages name the store (an absolute path, or a URL)."""
+        ...
+
+    def zarr_root(self, read_only: bool = False) -> Store:
+        """The zarr store at the root of the job's store."""
+        ...
+
+    def read(self, key: str) -> bytes | None:
+        """The bytes of one object (e.g. "zarr.json"), or None when there is none."""
+        ...
+
+    def exists(self) -> bool:
+        """Whether anything is at the location (an empty folder counts)."""
+        ...
+
+    def entries(self) -> list[str]:
+        """Names at the top level of the store."""
+        ...
+
+    def clear(self) -> None:
+        """Remove everything in the store, keeping the store itself (and its lock)."""
+        ...
+
+    def newest_write(self, prefix: str) -> datetime | None:
+        """When an object under `prefix` was last written (local time), None if none is."""
+        ...
+
+    def lock(self, wait_s: float) -> contextlib.AbstractContextManager[None]:
+        """Hold the store's one-driver lock, waiting up to `wait_s` (s); else StoreLocked."""
+        ...
+
+
+@dataclass(frozen=True)
+class LocalBackend:
+    """A store in a local folder (or one every worker mounts at the same path)."""
+
+    path: Path
+
+    @property
+    def location(self) -> str:
+        return str(self.path)
+
+    def zarr_root(self, read_only: bool = False) -> Store:
+        return LocalStore(self.path, read_only=read_only)
+
+    def read(self, key: str) -> bytes | None:
+        file = self.path / key
+        return file.read_bytes() if file.is_file() else None
+
+    def exists(self) -> bool:
+        return self.path.exists()
+
+    def entries(self) -> list[str]:
+        return sorted(entry.name for entry in self.path.iterdir())
+
+    def clear(self) -> None:
+        # The folder itself stays: the driver's flock is on it.
+        for entry in self.path.iterdir():
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+
+    def newest_write(self, prefix: str) -> datetime | None:
+        newest = None
+        for folder, _, files in os.walk(self.path / prefix):
+            for name in files:
+                if not name.endswith(".partial"):  # leftovers of a killed writer
+                    mtime = os.stat(os.path.join(folder, name)).st_mtime
+                    newest = mtime if newest is None else max(newest, mtime)
+        return None if newest is None else datetime.fromtimestamp(newest).astimezone()
+
+    @contextlib.contextmanager
+    def lock(self, wait_s: float) -> Iterator[None]:
+        """flock on the store folder itself (created if missing).
+
+        Nothing extra lands in the store (zarr warns about foreign files), and the kernel drops
+        the lock when the driver dies, even by SIGKILL.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            deadline = time.monotonic() + wait_s
+            while True:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() >= deadline:
+                        raise StoreLocked(
+                            f"{self.path} is in use by another dpfractal driver; wait for it to "
+                            "finish (`dpfractal status` follows it) or stop it first"
+                        ) from None
+                    time.sleep(_LOCK_POLL_S)
+            yield
+        finally:
+            os.close(fd)
+
+
+StoreLocation = StoreBackend | str | Path
+
+
+def open_store(location: StoreLocation) -> StoreBackend:
+    """The backend for a store location: a backend as it is, or a local path (made absolute)."""
+    if isinstance(location, StoreBackend):
+        return location
+    return LocalBackend(Path(location).resolve())

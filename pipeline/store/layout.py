@@ -1,0 +1,174 @@
+"""The layout of a job's zarr v3 store, how it is created, and how it is read back.
+
+Layout (a contract; notebooks and outside checks read it): a root group with one array per
+metric array (`flip_time`: float32, NaN = pending, inf = no flip by t_max; `status`: uint8,
+STATUS_* codes), each (theta2, theta1) with one chunk per tile, and the float64 coordinates
+`theta1`, `theta2`. Root attributes hold the full config, the result hash, the kernel version
+and the units; they are written once, at creation, and consolidated so `xarray.open_zarr(path)`
+reads them in one go. Chunks are never consolidated, so a reader sees every tile finished before
+it reads.
+
+Creation is safe to kill: the root group is first written with only a format tag, and the full
+attributes (`result_hash` among them) land last, in one write of the root zarr.json together with
+the consolidated metadata. A store without `result_hash` was interrupted while being created and
+is created again by the next driver (tests/test_store_recovery.py).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Callable
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+import zarr
+
+from pipeline.config import Job
+from pipeline.metrics import STATUS_MEANINGS, ArraySpec, job_metrics, write_order
+from pipeline.store.backend import StoreBackend, open_store
+from pipeline.store.errors import StoreError
+from pipeline.tiling import centres
+
+__all__ = [
+    "COORDINATES",
+    "CREATED_MARKER",
+    "FORMAT_VERSION",
+    "check_arrays",
+    "create_store",
+    "creation_steps",
+    "is_interrupted",
+    "read_attributes",
+    "store_arrays",
+]
+
+FORMAT_VERSION = 1
+COORDINATES = ("theta1", "theta2")
+
+# The attribute written last at creation: a store without it was not fully created.
+CREATED_MARKER = "result_hash"
+
+
+def store_arrays(job: Job) -> tuple[ArraySpec, ...]:
+    """The job's per-cell arrays in the order a tile writes them (the done marker last)."""
+    return write_order(job_metrics(job))
+
+
+def units(job: Job) -> dict[str, str]:
+    """Units of the store's arrays and coordinates, for its attributes."""
+    return {spec.name: spec.units for spec in store_arrays(job) if spec.units} | {
+        name: "rad" for name in COORDINATES
+    }
+
+
+def _attributes(job: Job, kernel_version: str) -> dict[str, Any]:
+    return {
+        "title": "double pendulum flip-time map",
+        "config": job.model_dump(mode="json"),
+        "result_spec": job.result_spec(),
+        "result_hash": job.result_hash(),
+        "kernel_version": kernel_version,
+        "units": units(job),
+        "status_codes": dict(STATUS_MEANINGS),
+        "dpfractal_store_format": FORMAT_VERSION,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
+def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
+    """The writes that create the store, in order; the last one marks it created.
+
+    A driver killed between two steps leaves a store without the marker, which `prepare_store`
+    creates again.
+    """
+    store = open_store(job.store)
+    n_rows, n_cols = job.grid.shape
+
+    def create_root() -> None:
+        # Only a tag: it tells an interrupted creation from a foreign zarr store.
+        zarr.create_group(
+            store=store.zarr_root(), attributes={"dpfractal_store_format": FORMAT_VERSION}
+        )
+
+    def create_grid_array(spec: ArraySpec) -> None:
+        zarr.open_group(store.zarr_root(), mode="r+").create_array(
+            spec.name,
+            shape=(n_rows, n_cols),
+            chunks=job.grid.tile_shape,
+            dtype=spec.dtype,
+            fill_value=spec.fill_value,
+            dimension_names=("theta2", "theta1"),
+            attributes=spec.attributes(),
+        )
+
+    def create_coordinate(name: str) -> None:
+        window, n = (job.grid.theta1, n_cols) if name == "theta1" else (job.grid.theta2, n_rows)
+        coordinate = zarr.open_group(store.zarr_root(), mode="r+").create_array(
+            name,
+            shape=(n,),
+            chunks=(n,),
+            dtype="float64",
+            fill_value=np.nan,
+            dimension_names=(name,),
+            attributes={"units": "rad", "long_name": f"initial {name}, cell centre"},
+        )
+        coordinate[:] = centres(window, n)
+
+    def consolidate() -> None:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
+            zarr.consolidate_metadata(store.zarr_root())
+
+    def mark_created() -> None:
+        # One atomic write of the root zarr.json (zarr writes a temporary file and renames it),
+        # keeping the consolidated metadata read in with the group.
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
+            group = zarr.open_group(store.zarr_root(), mode="r+")
+        group.update_attributes(_attributes(job, kernel_version))
+
+    arrays = [lambda spec=spec: create_grid_array(spec) for spec in store_arrays(job)]
+    coordinates = [lambda name=name: create_coordinate(name) for name in COORDINATES]
+    return [create_root, *arrays, *coordinates, consolidate, mark_created]
+
+
+def create_store(job: Job, kernel_version: str) -> None:
+    """Create the empty store for `job` at `job.store` (its folder may already exist, empty)."""
+    for step in creation_steps(job, kernel_version):
+        step()
+
+
+def read_attributes(store: StoreBackend) -> dict[str, Any]:
+    """The root group's attributes, read directly (zarr.open_group accepts a folder without)."""
+    try:
+        raw = store.read("zarr.json")
+        if raw is None:
+            raise StoreError(f"{store.location} is not a dpfractal store (no zarr.json)")
+        metadata = json.loads(raw)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise StoreError(f"{store.location} is not a readable zarr store ({exc})") from None
+    if not isinstance(metadata, dict) or metadata.get("node_type") != "group":
+        raise StoreError(
+            f"{store.location} is not a dpfractal store (its zarr.json is not a group's)"
+        )
+    attributes = metadata.get("attributes", {})
+    return dict(attributes) if isinstance(attributes, dict) else {}
+
+
+def is_interrupted(attributes: dict[str, Any]) -> bool:
+    """A store whose creation started (the format tag) but never finished (no marker)."""
+    return "dpfractal_store_format" in attributes and CREATED_MARKER not in attributes
+
+
+def check_arrays(store: StoreBackend, job: Job) -> None:
+    """StoreError unless every array of the job's layout opens."""
+    root = store.zarr_root(read_only=True)
+    for name in (*(spec.name for spec in store_arrays(job)), *COORDINATES):
+        try:
+            zarr.open_array(root, path=name, mode="r")
+        except Exception as exc:  # noqa: BLE001 - zarr raises many kinds; all mean "damaged"
+            raise StoreError(
+                f"{store.location} is damaged: its {name} array cannot be read "
+                f"({type(exc).__name__}: {exc}); delete the store to start over"
+            ) from None

@@ -1,0 +1,136 @@
+"""Open a store for a job: create it, resume it, or refuse it; and the job a store was made by."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from typing import Any
+
+import zarr
+
+from pipeline.config import Job, differing_fields, load_job
+from pipeline.metrics import DONE_ARRAY
+from pipeline.store.backend import StoreLocation, open_store
+from pipeline.store.errors import StoreError, StoreLocked, StoreMismatch
+from pipeline.store.layout import (
+    CREATED_MARKER,
+    check_arrays,
+    create_store,
+    is_interrupted,
+    read_attributes,
+)
+
+__all__ = [
+    "LOCK_WAIT_S",
+    "is_locked",
+    "lock_store",
+    "prepare_store",
+    "saved_job",
+    "store_differences",
+]
+
+# How long (s) a driver waits for the store's lock: `dpfractal status` takes it for an instant to
+# see whether a driver runs, and a driver starting in that instant must not refuse.
+LOCK_WAIT_S = 2.0
+
+logger = logging.getLogger(__name__)
+
+
+def lock_store(
+    location: StoreLocation, wait_s: float = LOCK_WAIT_S
+) -> contextlib.AbstractContextManager[None]:
+    """Hold the store's one-driver lock (a context manager); StoreLocked after `wait_s` (s)."""
+    return open_store(location).lock(wait_s)
+
+
+def is_locked(location: StoreLocation) -> bool:
+    """Whether a driver holds the store's lock now (takes it for an instant if not)."""
+    try:
+        with lock_store(location, wait_s=0):
+            return False
+    except StoreLocked:
+        return True
+
+
+def saved_job(location: StoreLocation) -> Job:
+    """The job saved in a store, with its store path set to where the store is now."""
+    store = open_store(location)
+    attributes = read_attributes(store)
+    if is_interrupted(attributes):
+        raise StoreError(
+            f"{store.location} was not fully created (its first run was stopped while creating "
+            "it); `dpfractal run CONFIG` with its config creates it again"
+        )
+    if "config" not in attributes:
+        raise StoreError(
+            f"{store.location} is a zarr store but not a dpfractal one (no config attribute)"
+        )
+    job = load_job(dict(attributes["config"]) | {"store": store.location})
+    check_arrays(store, job)
+    return job
+
+
+def store_differences(job: Job, kernel_version: str) -> list[str]:
+    """What would make `job` write different bytes than the job that made its store."""
+    store = open_store(job.store)
+    attributes = read_attributes(store)
+    saved = attributes.get("result_spec", {})
+    new = job.result_spec()
+    lines = [
+        f"{field}: store has {_lookup(saved, field)!r}, config has {_lookup(new, field)!r}"
+        for field in differing_fields(saved, new)
+    ]
+    status = zarr.open_array(store.zarr_root(read_only=True), path=DONE_ARRAY, mode="r")
+    chunks = tuple(status.chunks)
+    if chunks != job.grid.tile_shape:
+        lines.append(
+            f"grid.tile: store has {list(reversed(chunks))}, config has {list(job.grid.tile)}"
+        )
+    if attributes.get("kernel_version") != kernel_version:
+        lines.append(
+            f"kernel_version: store has {attributes.get('kernel_version')!r}, "
+            f"installed kernel is {kernel_version!r}"
+        )
+    return lines
+
+
+def _lookup(spec: dict[str, Any], dotted: str) -> Any:
+    value: Any = spec
+    for key in dotted.split("."):
+        value = value.get(key) if isinstance(value, dict) else None
+    return value
+
+
+def prepare_store(job: Job, kernel_version: str) -> bool:
+    """Create the store, or check an existing one matches; True when it was created.
+
+    A store whose creation was interrupted is emptied and created again (no tile of it can be
+    trusted). Call with the store's lock held. Raises StoreMismatch or StoreError.
+    """
+    store = open_store(job.store)
+    if store.read("zarr.json") is not None:
+        attributes = read_attributes(store)
+        if is_interrupted(attributes):
+            logger.warning("%s: its creation was interrupted; creating it again", store.location)
+            store.clear()
+        elif CREATED_MARKER not in attributes:
+            raise StoreError(
+                f"{store.location} is a zarr store but not a dpfractal one (no result_hash)"
+            )
+        else:
+            check_arrays(store, job)
+            differences = store_differences(job, kernel_version)
+            if differences:
+                raise StoreMismatch(store.location, differences)
+            return False
+    if store.exists():
+        if any(not _is_root_leftover(name) for name in store.entries()):
+            raise StoreError(f"{store.location} exists, is not empty and is not a dpfractal store")
+        store.clear()  # a creation killed while writing its first file
+    create_store(job, kernel_version)
+    return True
+
+
+def _is_root_leftover(name: str) -> bool:
+    # zarr writes zarr.json as zarr.json.<uuid>.partial, then renames it.
+    return name.startswith("zarr.json.") and name.endswith(".partial")

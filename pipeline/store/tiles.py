@@ -1,0 +1,62 @@
+"""Tile IO: write one tile's arrays (done marker last), find the tiles done, see progress."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from datetime import datetime
+
+import numpy as np
+import numpy.typing as npt
+import zarr
+
+from pipeline.metrics import DONE_ARRAY, ArraySpec
+from pipeline.store.backend import StoreLocation, open_store
+from pipeline.tiling import Tile
+
+__all__ = ["done_tiles", "last_advanced", "write_tile"]
+
+
+def write_tile(
+    location: StoreLocation,
+    tile: Tile,
+    values: Mapping[str, npt.NDArray],
+    arrays: Sequence[ArraySpec],
+    mirror: Tile | None = None,
+) -> None:
+    """Write one tile (and its point mirror, values flipped on both axes), array by array.
+
+    `values` holds each array of `arrays` in the tile's shape; they are written in that order,
+    the done marker last. zarr's local store writes each chunk to a temporary file and renames
+    it, so a killed writer leaves a chunk either old or new; writing the marker last means a
+    tile whose marker is all non-zero has every other array in place.
+    """
+    root = open_store(location).zarr_root()
+    for spec in arrays:
+        array = zarr.open_array(root, path=spec.name, mode="r+")
+        data = np.asarray(values[spec.name], dtype=spec.dtype)
+        array[tile.rows, tile.cols] = data
+        if mirror is not None:
+            array[mirror.rows, mirror.cols] = data[::-1, ::-1]
+
+
+def done_tiles(location: StoreLocation, plan: Sequence[Tile]) -> list[Tile]:
+    """The tiles of `plan` whose done-marker cells are all non-zero (read fresh)."""
+    root = open_store(location).zarr_root(read_only=True)
+    marker = zarr.open_array(root, path=DONE_ARRAY, mode="r")
+    try:
+        status = marker[:]
+    except Exception:  # noqa: BLE001 - an unreadable chunk only means that tile is not done
+        return [tile for tile in plan if _tile_done(marker, tile)]
+    return [tile for tile in plan if status[tile.rows, tile.cols].all()]
+
+
+def _tile_done(marker: zarr.Array, tile: Tile) -> bool:
+    try:
+        return bool(np.asarray(marker[tile.rows, tile.cols]).all())
+    except Exception:  # noqa: BLE001
+        return False
+
+
+def last_advanced(location: StoreLocation) -> datetime | None:
+    """When a done-marker chunk was last written (local time), or None before the first."""
+    return open_store(location).newest_write(f"{DONE_ARRAY}/c")
