@@ -181,3 +181,18 @@ def test_evolution_has_the_frames_asked_for(store: Path, tmp_path: Path) -> None
     with Image.open(tmp_path / "map-evolution-log.gif") as gif:
         assert gif.n_frames == 7
         assert gif.size == (40, 32 + 18)  # the map and a caption strip
+
+
+def test_a_programming_error_keeps_its_traceback(
+    store: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Only the errors of the exit-status table become one line; a bug is not dressed as one.
+    from pipeline.cli import main
+    from pipeline.cli import pictures as picture_commands
+
+    def broken(_store: Path) -> None:
+        raise ValueError("a bug, not a user error")
+
+    monkeypatch.setattr(picture_commands, "open_store_map", broken)
+    with pytest.raises(ValueError, match="a bug"):
+        main(["render", str(store), "--out", str(tmp_path)])
