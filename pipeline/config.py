@@ -14,7 +14,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -29,7 +28,8 @@ from pydantic import (
 
 import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
-from pipeline.errors import UserError
+from pipeline.config_file import read_config_file
+from pipeline.errors import ConfigError
 
 __all__ = [
     "AngleRange",
@@ -44,10 +44,6 @@ __all__ = [
     "differing_fields",
     "load_job",
 ]
-
-
-class ConfigError(UserError, ValueError):
-    """A job config that cannot be used; the message starts with the dotted field path."""
 
 
 Angle = Annotated[float, BeforeValidator(parse_angle)]
@@ -260,14 +256,7 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
         folder = Path(base_dir) if base_dir is not None else Path.cwd()
     else:
         path = Path(source)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        data = read_config_file(path)
         folder = Path(base_dir) if base_dir is not None else path.parent
     if not isinstance(data, Mapping):
         raise ConfigError("config: must be a mapping of sections (physics, flip, grid, ...)")

@@ -17,6 +17,7 @@ from pipeline.config import Grid
 __all__ = [
     "Tile",
     "TileTask",
+    "axis_centres",
     "centres",
     "estimate_cost",
     "is_symmetric",
@@ -26,6 +27,7 @@ __all__ = [
     "pending_tiles",
     "plan_tasks",
     "plan_tiles",
+    "tile_centres",
 ]
 
 # Cost estimates look at a strided sample of this many cells per axis of a tile.
@@ -46,6 +48,22 @@ def centres(
     step = (high - low) / n
     index = np.arange(start, n if stop is None else stop, dtype=np.float64)
     return middle + (index + 0.5 - n / 2) * step
+
+
+def axis_centres(grid: Grid) -> dict[str, npt.NDArray[np.float64]]:
+    """The cell centres (rad) along each axis of the grid: the store's coordinates."""
+    n_rows, n_cols = grid.shape
+    return {"theta1": centres(grid.theta1, n_cols), "theta2": centres(grid.theta2, n_rows)}
+
+
+def tile_centres(grid: Grid, tile: Tile) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Flat (theta1, theta2) of a tile's cell centres (rad), rows along theta2, row-major."""
+    n_rows, n_cols = grid.shape
+    theta1, theta2 = np.meshgrid(
+        centres(grid.theta1, n_cols, tile.col_start, tile.col_stop),
+        centres(grid.theta2, n_rows, tile.row_start, tile.row_stop),
+    )
+    return theta1.ravel(), theta2.ravel()
 
 
 @dataclass(frozen=True, order=True)

@@ -1,30 +1,51 @@
 """The `dpfractal` command: registration of every command and the one exit-status table.
 
 Exit status (EXIT_STATUS): 0 done; 1 the run failed for a reason outside the job (a task raised,
-no scheduler answered: finished tiles are kept); 2 a user error (a config, an option, a store,
-a window), or a usage error from the parser; 130 interrupted. Expected failures are one line on
+no scheduler answered, the operating system refused a read or a write); 2 a user error (a
+config, an option, a store, a window) or a usage error from the parser; 3 damaged data in a
+store; 128 + the signal for SIGINT (130) and SIGTERM (143). Expected failures are one line on
 stderr; anything else is a programming error and keeps its traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
-from collections.abc import Callable
+import re
+import signal
+import threading
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import typer
 
-from pipeline.cli import experiments, jobs, pictures, zoom
-from pipeline.errors import RunFailed, UserError
+# This typer vendors its own click: its parser raises these, not the `click` package's.
+from typer._click import exceptions as parser_errors
 
-__all__ = ["EXIT_STATUS", "app", "main"]
+from pipeline.cli import experiments, jobs, pictures, verify, zoom
+from pipeline.errors import Interrupted, RunFailed, StoreDamaged, UserError
 
-# (error type, exit status, what the one line adds to the error's own message)
-EXIT_STATUS: tuple[tuple[type[Exception], int, str], ...] = (
-    (UserError, 2, ""),
-    (RunFailed, 1, "; finished tiles are kept, rerun to continue"),
+__all__ = ["EXIT_STATUS", "app", "main", "shorten"]
+
+
+def _os_error(exc: OSError) -> str:
+    # "No space left on device: /path/to/file", the path shortened if it is very long.
+    if exc.strerror is None:
+        return str(exc)
+    where = "" if exc.filename is None else f": {exc.filename}"
+    return f"{exc.strerror}{where}"
+
+
+# (error type, exit status, the one line it prints); the first matching row applies.
+EXIT_STATUS: tuple[tuple[type[BaseException], int, Callable[[Any], str]], ...] = (
+    (UserError, 2, str),
+    (RunFailed, 1, lambda exc: f"{exc}; finished tiles are kept, rerun to continue"),
+    (StoreDamaged, 3, str),
+    (OSError, 1, _os_error),
 )
+# Words longer than this are shown shortened: a 5 MB path must not become a 5 MB line.
+LONGEST_WORD = 200
 
 app = typer.Typer(
     name="dpfractal",
@@ -35,8 +56,19 @@ app = typer.Typer(
 )
 
 
+def shorten(message: str, longest: int = LONGEST_WORD) -> str:
+    """The message with every word longer than `longest` characters cut in the middle."""
+    keep = longest // 2 - 2
+
+    def cut(match: re.Match[str]) -> str:
+        word = match.group(0)
+        return f"{word[:keep]}…({len(word):,} characters)…{word[-keep:]}"
+
+    return re.sub(rf"\S{{{longest + 1},}}", cut, message)
+
+
 def _error(message: str) -> None:
-    typer.echo(f"error: {message}", err=True)
+    typer.echo(f"error: {shorten(message)}", err=True)
 
 
 def _with_exit_status(command: Callable[..., Any]) -> Callable[..., Any]:
@@ -46,17 +78,43 @@ def _with_exit_status(command: Callable[..., Any]) -> Callable[..., Any]:
     def run(*args: Any, **kwargs: Any) -> Any:
         try:
             return command(*args, **kwargs)
+        except KeyboardInterrupt as exc:
+            number = exc.signal_number if isinstance(exc, Interrupted) else signal.SIGINT
+            store = exc.store if isinstance(exc, Interrupted) else None
+            kept = f"; finished tiles are kept: dpfractal resume {store}" if store else ""
+            _error(f"{'terminated' if number == signal.SIGTERM else 'interrupted'}{kept}")
+            raise typer.Exit(128 + number) from None
         except Exception as exc:
-            for kind, status, suffix in EXIT_STATUS:
+            for kind, status, line in EXIT_STATUS:
                 if isinstance(exc, kind):
-                    _error(f"{exc}{suffix}")
+                    _error(line(exc))
                     raise typer.Exit(status) from None
             raise
 
     return run
 
 
-for module in (jobs, pictures, zoom, experiments):
+@contextlib.contextmanager
+def _signals_interrupt() -> Iterator[None]:
+    """SIGINT and SIGTERM raise Interrupted in the driver, so both stop a run the same way."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(number: int, _frame: object) -> None:
+        raise Interrupted(number)
+
+    previous = {
+        number: signal.signal(number, interrupt) for number in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+for module in (jobs, verify, pictures, zoom, experiments):
     for command, example in module.COMMANDS:
         app.command(epilog=f"Example:  {example}")(_with_exit_status(command))
 
@@ -67,12 +125,19 @@ def main(argv: list[str] | None = None) -> int:
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     command = typer.main.get_command(app)
     try:
-        result = command.main(args=argv, prog_name="dpfractal", standalone_mode=False)
-    except typer.TyperException as exc:  # usage errors from typer's parser, exit status 2
-        show = getattr(exc, "show", None)
-        show() if show is not None else _error(exc.format_message())
+        with _signals_interrupt():
+            result = command.main(args=argv, prog_name="dpfractal", standalone_mode=False)
+    except parser_errors.NoArgsIsHelpError as exc:  # `dpfractal` alone: the help
+        exc.show()
+        return exc.exit_code
+    except parser_errors.UsageError as exc:  # one line, and where to look
+        where = f"dpfractal {exc.ctx.info_name} --help" if exc.ctx and exc.ctx.parent else None
+        _error(exc.format_message() + (f" (see {where})" if where else " (see dpfractal --help)"))
+        return exc.exit_code
+    except parser_errors.ClickException as exc:
+        _error(exc.format_message())
         return exc.exit_code
     except typer.Abort:
-        _error("aborted")
+        _error("interrupted")
         return 130
     return result if isinstance(result, int) else 0

@@ -2,21 +2,34 @@
 
 from __future__ import annotations
 
-import math
 from datetime import datetime
 from pathlib import Path
 from typing import Annotated
 
 import typer
+from distributed import Client
 
+import kernels
 from pipeline.cli.options import SchedulerOpt, WorkersOpt
 from pipeline.cli.progress import JobProgress, console
-from pipeline.compute import RunSummary, cluster_client, run_job, submit_job
+from pipeline.cli.reports import print_report, report, say_cluster_started
+from pipeline.compute import RunSummary, cluster_client, run_job, submit_job, verify_job
 from pipeline.config import Cluster, Job, load_job
-from pipeline.store import done_tiles, is_locked, last_advanced, saved_job
+from pipeline.errors import Interrupted, StoreDamaged
+from pipeline.store import (
+    check_store,
+    clear_tiles,
+    done_tiles,
+    is_locked,
+    last_advanced,
+    lock_store,
+    read_record,
+    saved_job,
+    store_arrays,
+)
 from pipeline.tiling import lost_symmetry, plan_tiles
 
-__all__ = ["COMMANDS", "cluster_settings", "report", "run_jobs", "say_cluster_started"]
+__all__ = ["COMMANDS", "cluster_settings", "run_jobs"]
 
 # A store without a driver whose last tile landed this recently (s) is taken as running.
 _RECENT_S = 120
@@ -33,41 +46,44 @@ def cluster_settings(job: Job, scheduler: str | None, workers: int | None) -> Cl
     return job.cluster
 
 
-def say_cluster_started(workers: int, seconds: float) -> None:
-    """Report a LocalCluster coming up (the `started` hook of `cluster_client`)."""
-    console.print(f"local cluster: {workers} worker processes up in {seconds:.1f} s")
+def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[RunSummary]:
+    """Run jobs in turn on one cluster, each with a progress bar and a report.
 
-
-def report(job: Job, summary: RunSummary) -> None:
-    """Print what a run did: points, rate, and where the workers' time went."""
-    if summary.tasks == 0:
-        console.print(f"{job.store}: complete ({summary.tiles_total} tiles), nothing to do")
-        return
-    rate = summary.points / summary.wall_s if summary.wall_s > 0 else math.inf
-    other = max(0.0, 1.0 - summary.kernel_share - summary.write_share)
-    console.print(
-        f"{job.store}: {summary.points:,} points ({summary.tasks} tasks, "
-        f"{summary.tiles_before} of {summary.tiles_total} tiles done before) in "
-        f"{summary.wall_s:.2f} s, {rate:,.0f} points/s"
-    )
-    console.print(
-        f"  time of {summary.workers} worker(s): kernel {summary.kernel_share:.1%}, "
-        f"zarr writes {summary.write_share:.1%}, scheduling, transfer and idle {other:.1%}"
-    )
-
-
-def run_jobs(jobs: list[Job], cluster: Cluster) -> list[RunSummary]:
-    """Run jobs in turn on one cluster, each with a progress bar and a report."""
+    Every store is checked before the cluster starts, so a store of another job is refused at
+    once; an interrupted run says which store to resume. With `repair`, each store is verified
+    first and its damaged tiles are marked pending, so the run computes them again.
+    """
+    for job in jobs:
+        check_store(job, kernels.KERNEL_VERSION)
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
         for job in jobs:
             note = lost_symmetry(job.grid)
             if note is not None:
                 console.print(f"note: {job.store.name}: {note}")
-            with JobProgress(job.store.name, console=console) as progress:
-                summaries.append(run_job(job, client, progress))
+            try:
+                if repair:
+                    _mark_damage_pending(job, client)
+                with JobProgress(job.store.name, console=console) as progress:
+                    summaries.append(run_job(job, client, progress))
+            except Interrupted as exc:
+                exc.store = str(job.store)
+                raise
             report(job, summaries[-1])
     return summaries
+
+
+def _mark_damage_pending(job: Job, client: Client | None) -> None:
+    with JobProgress(f"verify {job.store.name}", console=console) as progress:
+        found = verify_job(job, client, progress)
+    print_report(found, job.store)
+    with lock_store(job.store):
+        clear_tiles(job.store, [check.tile for check in found.damaged], store_arrays(job))
+    if found.coordinate_problems:
+        raise StoreDamaged(
+            f"{job.store}: its coordinates are damaged; `dpfractal verify {job.store} --repair` "
+            "rewrites them"
+        )
 
 
 def run(
@@ -94,10 +110,14 @@ def resume(
     store: Annotated[Path, typer.Argument(help="A store made by `dpfractal run`.")],
     scheduler: SchedulerOpt = None,
     workers: WorkersOpt = None,
+    repair: Annotated[
+        bool,
+        typer.Option("--repair", help="Verify the store first and recompute its damaged tiles."),
+    ] = False,
 ) -> None:
     """Continue a job from the config saved in its store."""
     job = saved_job(store)
-    run_jobs([job], cluster_settings(job, scheduler, workers))
+    run_jobs([job], cluster_settings(job, scheduler, workers), repair=repair)
 
 
 def status(
@@ -131,6 +151,21 @@ def status(
     )
     console.print(f"state: {state}")
     console.print(f"last advanced: {when}")
+    console.print(f"verified: {_verified(job, advanced)}")
+
+
+def _verified(job: Job, advanced: datetime | None) -> str:
+    record = read_record(job.store, "verified")
+    if record is None:
+        return f"never (`dpfractal verify {job.store}` reads and checks every chunk)"
+    at = record.get("at", "?")
+    if record.get("map_last_advanced") != (None if advanced is None else advanced.isoformat()):
+        return f"{at}, before the last tiles landed (`dpfractal verify {job.store}` again)"
+    return (
+        f"{at}: {record.get('intact')} tiles intact, {record.get('pending')} pending, "
+        f"{record.get('damaged')} damaged"
+        + ("" if record.get("checksummed") else " (the store has no chunk checksums)")
+    )
 
 
 def submit(

@@ -5,8 +5,10 @@ Thin typer wrappers: they parse options, call `pipeline.pictures`, and report wh
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -21,6 +23,7 @@ from pipeline.cli.options import (
     StoreArg,
 )
 from pipeline.cli.progress import console, step_bar
+from pipeline.store import damaged_reads
 
 # datashader, xarray, dask.array and matplotlib cost seconds to import: they are imported inside
 # the commands that draw, so `dpfractal run` and `status` start without them.
@@ -29,9 +32,27 @@ if TYPE_CHECKING:
 
     from pipeline.pictures import ColourScale, MapInfo, Window
 
-__all__ = ["COMMANDS", "colour_scale", "default_out", "open_store_map", "write_renders"]
+__all__ = [
+    "COMMANDS",
+    "colour_scale",
+    "default_out",
+    "open_store_map",
+    "reads_store",
+    "write_renders",
+]
 
 DEFAULT_SIZES = [512, 1024, 2048]
+
+
+def reads_store(command: Callable[..., None]) -> Callable[..., None]:
+    """A picture command whose undecodable chunks are StoreDamaged (exit 3), naming its store."""
+
+    @functools.wraps(command)
+    def run(store: Path, *args: Any, **kwargs: Any) -> None:
+        with damaged_reads(str(store)):
+            command(store, *args, **kwargs)
+
+    return run
 
 
 def colour_scale(
@@ -74,6 +95,7 @@ def open_store_map(store: Path) -> tuple[list[xr.Dataset], MapInfo]:
     return levels, read_map_info(levels[0])
 
 
+@reads_store
 def render(
     store: StoreArg,
     out: OutOpt = None,
@@ -185,6 +207,7 @@ def _choose_window(
     return None, None
 
 
+@reads_store
 def pyramid(
     store: StoreArg,
     tiles: Annotated[
@@ -223,6 +246,7 @@ def pyramid(
         console.print(f"wrote {written} tiles (zoom 0 to {top}) under {folder}")
 
 
+@reads_store
 def evolution(
     store: StoreArg,
     frames: Annotated[int, typer.Option(help="Frames: horizons t_k = k t_max / frames.")] = 40,

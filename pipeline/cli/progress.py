@@ -9,8 +9,6 @@ import rich.progress
 from rich.console import Console
 from rich.text import Text
 
-from pipeline.compute import TaskStats
-
 __all__ = ["JobProgress", "console", "step_bar"]
 
 # soft_wrap: long paths and messages stay on one line for grep and for tests.
@@ -63,8 +61,8 @@ class JobProgress:
         self._started = time.perf_counter()
         self._bar.update(self._task_id, total=tasks, completed=0)
 
-    def advance(self, stats: TaskStats) -> None:
-        self._points += stats.points
+    def advance(self, points: int) -> None:
+        self._points += points
         rate = self._points / max(time.perf_counter() - self._started, 1e-9)
         self._bar.update(self._task_id, advance=1, rate=rate)
 

@@ -6,10 +6,16 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.jobs import say_cluster_started
 from pipeline.cli.options import CommandError, IslandOpt, OutOpt, SchemeOpt, StoreArg
-from pipeline.cli.pictures import colour_scale, default_out, open_store_map, write_renders
+from pipeline.cli.pictures import (
+    colour_scale,
+    default_out,
+    open_store_map,
+    reads_store,
+    write_renders,
+)
 from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.reports import say_cluster_started
 from pipeline.compute import RunSummary, cluster_client, run_job
 from pipeline.config import Cluster, Job, load_job
 from pipeline.store import saved_job
@@ -17,6 +23,7 @@ from pipeline.store import saved_job
 __all__ = ["COMMANDS", "zoom"]
 
 
+@reads_store
 def zoom(
     store: StoreArg,
     name: Annotated[str, typer.Argument(help="A zoom window named in the store's job.")],

@@ -13,6 +13,14 @@ from pipeline.compute.scheduler import (
     submit_job,
 )
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
+from pipeline.compute.verification import (
+    TileCheck,
+    VerifyReport,
+    check_tile,
+    record_verification,
+    repair_tiles,
+    verify_job,
+)
 
 __all__ = [
     "ClusterUnreachable",
@@ -20,11 +28,17 @@ __all__ = [
     "RunSummary",
     "TaskFailed",
     "TaskStats",
+    "TileCheck",
+    "VerifyReport",
+    "check_tile",
     "cluster_client",
     "compute_task",
     "local_cluster",
     "plan_job",
+    "record_verification",
+    "repair_tiles",
     "run_job",
     "run_tasks",
     "submit_job",
+    "verify_job",
 ]

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
@@ -16,7 +18,13 @@ from pipeline.errors import RunFailed
 if TYPE_CHECKING:
     from distributed import Client, LocalCluster
 
-__all__ = ["CONNECT_TIMEOUT_S", "ClusterUnreachable", "cluster_client", "local_cluster"]
+__all__ = [
+    "CONNECT_TIMEOUT_S",
+    "ClusterUnreachable",
+    "cluster_client",
+    "local_cluster",
+    "quiet_dask",
+]
 
 # Seconds to wait for a scheduler before giving up (distributed retries refused connections).
 CONNECT_TIMEOUT_S = 10
@@ -46,11 +54,43 @@ def _spawn_without_main_script() -> Iterator[None]:
         main_module.__file__ = path
 
 
+@contextlib.contextmanager
+def _children_ignore_interrupts() -> Iterator[None]:
+    """Worker processes started in here ignore SIGINT.
+
+    Ctrl-C reaches the whole foreground process group: each worker would print its own
+    KeyboardInterrupt traceback. A child inherits an ignored SIGINT (and Python then installs no
+    KeyboardInterrupt handler in it); the driver, which hears it, stops the workers itself.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def quiet_dask() -> Iterator[None]:
+    """Keep distributed's own log lines (task errors, cancellations, heartbeats at shutdown)
+    off the terminal in this process: a failure is reported once, by the pipeline.
+    """
+    logger = logging.getLogger("distributed")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def local_cluster(workers: int) -> LocalCluster:
     """A LocalCluster of single-threaded worker processes, without a dashboard."""
     from distributed import LocalCluster
 
-    with _spawn_without_main_script():
+    with _spawn_without_main_script(), _children_ignore_interrupts():
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
@@ -62,7 +102,9 @@ def local_cluster(workers: int) -> LocalCluster:
             # Import the task code (numba kernels included) while the cluster starts, not
             # inside the first task's timing.
             preload=[PRELOAD],
-            silence_logs=logging.WARNING,
+            # Workers log task errors and cancellations at ERROR and WARNING; the driver reports
+            # a failed task itself, in one line (TaskFailed).
+            silence_logs=logging.CRITICAL,
         )
 
 
@@ -79,19 +121,20 @@ def cluster_client(
         return
     from distributed import Client
 
-    if cluster.scheduler is not None:
-        try:
-            client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
-        except (OSError, TimeoutError) as exc:
-            raise ClusterUnreachable(
-                f"cannot reach the scheduler at {cluster.scheduler} ({exc})"
-            ) from None
-        with client:
+    with quiet_dask():
+        if cluster.scheduler is not None:
+            try:
+                client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError) as exc:
+                raise ClusterUnreachable(
+                    f"cannot reach the scheduler at {cluster.scheduler} ({exc})"
+                ) from None
+            with client:
+                yield client
+            return
+        start = time.perf_counter()
+        workers = cluster.workers or 1
+        with local_cluster(workers) as local, Client(local) as client:
+            if started is not None:
+                started(workers, time.perf_counter() - start)
             yield client
-        return
-    start = time.perf_counter()
-    workers = cluster.workers or 1
-    with local_cluster(workers) as local, Client(local) as client:
-        if started is not None:
-            started(workers, time.perf_counter() - start)
-        yield client

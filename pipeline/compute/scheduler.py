@@ -35,11 +35,11 @@ logger = logging.getLogger(__name__)
 
 
 class ProgressReporter(Protocol):
-    """Hears progress: `start` once with the work planned, `advance` after each task."""
+    """Hears progress: `start` once with the work planned, `advance` with each task's cells."""
 
     def start(self, tasks: int, points: int) -> None: ...
 
-    def advance(self, stats: TaskStats) -> None: ...
+    def advance(self, points: int) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ def run_tasks(
             except Exception as exc:
                 raise TaskFailed(f"tile {task.tile.row, task.tile.col} failed: {exc}") from exc
             if progress is not None:
-                progress.advance(results[-1])
+                progress.advance(results[-1].points)
         return results
     keys = [_task_key(job, task) for task in tasks]
     futures = client.map(compute_task, tasks, job=job, key=keys, pure=False)
@@ -105,7 +105,7 @@ def run_tasks(
                 raise TaskFailed(f"task {future.key} failed: {exc}") from exc
             future.release()
             if progress is not None:
-                progress.advance(results[-1])
+                progress.advance(results[-1].points)
     except BaseException:
         client.cancel(futures)
         raise

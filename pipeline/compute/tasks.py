@@ -10,14 +10,13 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
 import numpy.typing as npt
 
 from pipeline.config import Job
 from pipeline.errors import RunFailed
 from pipeline.metrics import Metric, job_metrics
 from pipeline.store import store_arrays, write_tile
-from pipeline.tiling import Tile, TileTask, centres
+from pipeline.tiling import Tile, TileTask, tile_centres
 
 __all__ = ["PRELOAD", "TaskFailed", "TaskStats", "compute_task", "compute_tile"]
 
@@ -46,12 +45,7 @@ def compute_tile(job: Job, tile: Tile, metrics: Sequence[Metric]) -> dict[str, n
     A metric that rejects its own output (the kernel gave NaN, which the store reads as "not
     computed") raises ValueError naming the tile, so the task fails and the tile stays pending.
     """
-    n_rows, n_cols = job.grid.shape
-    theta1, theta2 = np.meshgrid(
-        centres(job.grid.theta1, n_cols, tile.col_start, tile.col_stop),
-        centres(job.grid.theta2, n_rows, tile.row_start, tile.row_stop),
-    )
-    theta1, theta2 = theta1.ravel(), theta2.ravel()
+    theta1, theta2 = tile_centres(job.grid, tile)
     values: dict[str, npt.NDArray] = {}
     for metric in metrics:
         try:

@@ -41,13 +41,16 @@ class Metric:
     `arrays` are written in this order; a metric holding DONE_ARRAY has it last.
     `compute(job, theta1, theta2)` takes flat cell centres (rad) and returns one flat array per
     name. `skip(job, theta1, theta2)` is True where a cell needs no integration (the cost
-    estimate that orders tasks); None when every cell costs the same.
+    estimate that orders tasks); None when every cell costs the same. `check(job, theta1,
+    theta2, values)` lists what contradicts itself in a finished tile's stored values (for
+    `dpfractal verify`); None when the arrays carry no rule to check.
     """
 
     name: str
     arrays: tuple[ArraySpec, ...]
     compute: Callable[[Job, Cells, Cells], Mapping[str, npt.NDArray]]
     skip: Callable[[Job, Cells, Cells], npt.NDArray[np.bool_]] | None = None
+    check: Callable[[Job, Cells, Cells, Mapping[str, npt.NDArray]], list[str]] | None = None
 
     def __post_init__(self) -> None:
         names = [spec.name for spec in self.arrays]

@@ -26,6 +26,7 @@ STATUS_FLIPPED = 1
 STATUS_NO_FLIP = 2
 STATUS_CANNOT_FLIP = 3
 STATUS_MEANINGS = {"0": "pending", "1": "flipped", "2": "no flip by t_max", "3": "cannot flip"}
+STATUS_CODES = {int(code) for code in STATUS_MEANINGS}
 
 
 def status_codes(
@@ -55,6 +56,32 @@ def _compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray
     return {"flip_time": flip_time, "status": status_codes(flip_time, _island(job, theta1, theta2))}
 
 
+def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDArray]) -> list[str]:
+    # Cell by cell, what a finished tile must satisfy: a status code for every cell, a finite
+    # flip time in [0, t_max] exactly where it flipped, inf exactly where it did not, and the
+    # island exactly where the energy says.
+    flip_time = np.asarray(values["flip_time"], dtype=np.float64).ravel()
+    status = np.asarray(values[DONE_ARRAY]).ravel()
+    missing = np.isnan(flip_time)
+    rules = {
+        "cells without a status code": ~np.isin(status, list(STATUS_CODES)),
+        "finished cells holding no data (NaN: a lost chunk?)": missing,
+        "flipped cells without a flip time in [0, t_max]": (status == STATUS_FLIPPED)
+        & ~missing
+        & ~((flip_time >= 0) & (flip_time <= job.flip.t_max)),
+        "cells marked 'no flip' whose flip time is not inf": np.isin(
+            status, (STATUS_NO_FLIP, STATUS_CANNOT_FLIP)
+        )
+        & ~missing
+        & ~np.isposinf(flip_time),
+        "island cells not marked 'cannot flip', or marked outside the island": (
+            status == STATUS_CANNOT_FLIP
+        )
+        != _island(job, theta1, theta2),
+    }
+    return [f"{int(bad.sum())} {what}" for what, bad in rules.items() if bad.any()]
+
+
 FLIP_TIME = Metric(
     name="flip_time",
     arrays=(
@@ -65,4 +92,5 @@ FLIP_TIME = Metric(
     ),
     compute=_compute,
     skip=_island,
+    check=_check,
 )

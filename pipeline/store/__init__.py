@@ -3,17 +3,19 @@ for a job, and tile IO. Every function takes a backend or a location (a local pa
 """
 
 from pipeline.store.backend import LocalBackend, StoreBackend, StoreLocation, open_store
-from pipeline.store.errors import StoreError, StoreLocked, StoreMismatch
+from pipeline.store.errors import StoreError, StoreLocked, StoreMismatch, damaged_reads
 from pipeline.store.layout import create_store, creation_steps, store_arrays
 from pipeline.store.prepare import (
     LOCK_WAIT_S,
+    check_store,
     is_locked,
     lock_store,
     prepare_store,
     saved_job,
     store_differences,
 )
-from pipeline.store.tiles import done_tiles, last_advanced, write_tile
+from pipeline.store.records import read_record, write_record
+from pipeline.store.tiles import clear_tiles, done_tiles, last_advanced, read_tile, write_tile
 
 __all__ = [
     "LOCK_WAIT_S",
@@ -23,7 +25,10 @@ __all__ = [
     "StoreLocation",
     "StoreLocked",
     "StoreMismatch",
+    "check_store",
+    "clear_tiles",
     "create_store",
+    "damaged_reads",
     "creation_steps",
     "done_tiles",
     "is_locked",
@@ -31,8 +36,11 @@ __all__ = [
     "lock_store",
     "open_store",
     "prepare_store",
+    "read_record",
+    "read_tile",
     "saved_job",
     "store_arrays",
     "store_differences",
+    "write_record",
     "write_tile",
 ]

@@ -22,7 +22,7 @@ from typing import Protocol, runtime_checkable
 from zarr.abc.store import Store
 from zarr.storage import LocalStore
 
-from pipeline.store.errors import StoreLocked
+from pipeline.store.errors import StoreError, StoreLocked
 
 __all__ = ["LocalBackend", "StoreBackend", "StoreLocation", "open_store"]
 
@@ -48,6 +48,10 @@ class StoreBackend(Protocol):
 
     def exists(self) -> bool:
         """Whether anything is at the location (an empty folder counts)."""
+        ...
+
+    def check_location(self) -> None:
+        """StoreError if the location cannot hold a store (a file where a folder belongs)."""
         ...
 
     def entries(self) -> list[str]:
@@ -87,6 +91,10 @@ class LocalBackend:
     def exists(self) -> bool:
         return self.path.exists()
 
+    def check_location(self) -> None:
+        if self.path.exists() and not self.path.is_dir():
+            raise StoreError(f"{self.path} is a file, not a store folder")
+
     def entries(self) -> list[str]:
         return sorted(entry.name for entry in self.path.iterdir())
 
@@ -114,6 +122,7 @@ class LocalBackend:
         Nothing extra lands in the store (zarr warns about foreign files), and the kernel drops
         the lock when the driver dies, even by SIGKILL.
         """
+        self.check_location()
         self.path.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_RDONLY)
         try:

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+from collections.abc import Iterator, Sequence
+from types import TracebackType
 
-from pipeline.errors import UserError
+from pipeline.errors import StoreDamaged, UserError
 
-__all__ = ["StoreError", "StoreLocked", "StoreMismatch"]
+__all__ = ["StoreError", "StoreLocked", "StoreMismatch", "damaged_reads"]
+
+# Where a chunk that fails to decode raises: zarr's codec pipeline and the codecs themselves.
+_DECODERS = ("zarr.codecs", "zarr.core.codec_pipeline", "numcodecs", "google_crc32c")
 
 
 class StoreError(UserError):
@@ -27,3 +32,30 @@ class StoreMismatch(StoreError):
 
 class StoreLocked(StoreError):
     """Another driver holds the store."""
+
+
+def _raised_decoding(traceback: TracebackType | None) -> bool:
+    while traceback is not None:
+        module = traceback.tb_frame.f_globals.get("__name__", "")
+        if module.startswith(_DECODERS):
+            return True
+        traceback = traceback.tb_next
+    return False
+
+
+@contextlib.contextmanager
+def damaged_reads(location: str) -> Iterator[None]:
+    """Inside, a chunk that fails to decode (a checksum mismatch, a truncated chunk) raises
+    StoreDamaged naming the store, wherever the read happened (zarr, xarray, dask, datashader).
+    Other errors pass through untouched.
+    """
+    try:
+        yield
+    except (ValueError, RuntimeError) as exc:
+        if not _raised_decoding(exc.__traceback__):
+            raise
+        first = " ".join(str(exc).split()).split(". ")[0][:200]
+        raise StoreDamaged(
+            f"{location}: a chunk cannot be read ({type(exc).__name__}: {first}); "
+            f"`dpfractal verify {location}` finds the damaged tiles, `--repair` recomputes them"
+        ) from None

@@ -8,6 +8,10 @@ and the units; they are written once, at creation, and consolidated so `xarray.o
 reads them in one go. Chunks are never consolidated, so a reader sees every tile finished before
 it reads.
 
+Every chunk carries a CRC-32C of its compressed bytes (zarr's `crc32c` codec after `zstd`), so
+a truncated or bit-flipped chunk fails to decode instead of reading back as wrong numbers; stores
+of format 1 (before checksums) still open, and `dpfractal verify` says they carry none.
+
 Creation is safe to kill: the root group is first written with only a format tag, and the full
 attributes (`result_hash` among them) land last, in one write of the root zarr.json together with
 the consolidated metadata. A store without `result_hash` was interrupted while being created and
@@ -24,26 +28,32 @@ from typing import Any
 
 import numpy as np
 import zarr
+from zarr.codecs import Crc32cCodec, ZstdCodec
 
 from pipeline.config import Job
 from pipeline.metrics import STATUS_MEANINGS, ArraySpec, job_metrics, write_order
 from pipeline.store.backend import StoreBackend, open_store
 from pipeline.store.errors import StoreError
-from pipeline.tiling import centres
+from pipeline.tiling import axis_centres
 
 __all__ = [
     "COORDINATES",
+    "CHUNK_CODECS",
     "CREATED_MARKER",
     "FORMAT_VERSION",
     "check_arrays",
     "create_store",
     "creation_steps",
+    "is_checksummed",
     "is_interrupted",
     "read_attributes",
     "store_arrays",
 ]
 
-FORMAT_VERSION = 1
+# 2: every chunk checksummed (CHUNK_CODECS); 1: zstd alone.
+FORMAT_VERSION = 2
+# zstd at zarr's default level, then a CRC-32C of the compressed bytes, checked on every read.
+CHUNK_CODECS = (ZstdCodec(level=0, checksum=False), Crc32cCodec())
 COORDINATES = ("theta1", "theta2")
 
 # The attribute written last at creation: a store without it was not fully created.
@@ -98,22 +108,24 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
             chunks=job.grid.tile_shape,
             dtype=spec.dtype,
             fill_value=spec.fill_value,
+            compressors=CHUNK_CODECS,
             dimension_names=("theta2", "theta1"),
             attributes=spec.attributes(),
         )
 
     def create_coordinate(name: str) -> None:
-        window, n = (job.grid.theta1, n_cols) if name == "theta1" else (job.grid.theta2, n_rows)
+        values = axis_centres(job.grid)[name]
         coordinate = zarr.open_group(store.zarr_root(), mode="r+").create_array(
             name,
-            shape=(n,),
-            chunks=(n,),
+            shape=values.shape,
+            chunks=values.shape,
             dtype="float64",
             fill_value=np.nan,
+            compressors=CHUNK_CODECS,
             dimension_names=(name,),
             attributes={"units": "rad", "long_name": f"initial {name}, cell centre"},
         )
-        coordinate[:] = centres(window, n)
+        coordinate[:] = values
 
     def consolidate() -> None:
         with warnings.catch_warnings():
@@ -172,3 +184,13 @@ def check_arrays(store: StoreBackend, job: Job) -> None:
                 f"{store.location} is damaged: its {name} array cannot be read "
                 f"({type(exc).__name__}: {exc}); delete the store to start over"
             ) from None
+
+
+def is_checksummed(array: zarr.Array) -> bool:
+    """Whether the array's chunks carry a checksum that zarr checks on every read."""
+    codecs = array.metadata.to_dict().get("codecs", [])
+    return any(
+        codec.get("name") == "crc32c"
+        or (codec.get("name") == "zstd" and codec.get("configuration", {}).get("checksum"))
+        for codec in codecs
+    )

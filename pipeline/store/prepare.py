@@ -22,6 +22,7 @@ from pipeline.store.layout import (
 
 __all__ = [
     "LOCK_WAIT_S",
+    "check_store",
     "is_locked",
     "lock_store",
     "prepare_store",
@@ -101,32 +102,46 @@ def _lookup(spec: dict[str, Any], dotted: str) -> Any:
     return value
 
 
+def check_store(job: Job, kernel_version: str) -> bool:
+    """Whether `job` can run on its store, without writing anything; True if it must be created.
+
+    Raises StoreMismatch for a store of another job, StoreError for anything else that is not
+    a store of this job (a file, a foreign folder, a damaged store).
+    """
+    store = open_store(job.store)
+    store.check_location()
+    if store.read("zarr.json") is not None:
+        attributes = read_attributes(store)
+        if is_interrupted(attributes):
+            return True
+        if CREATED_MARKER not in attributes:
+            raise StoreError(
+                f"{store.location} is a zarr store but not a dpfractal one (no result_hash)"
+            )
+        check_arrays(store, job)
+        differences = store_differences(job, kernel_version)
+        if differences:
+            raise StoreMismatch(store.location, differences)
+        return False
+    if store.exists() and any(not _is_root_leftover(name) for name in store.entries()):
+        raise StoreError(f"{store.location} exists, is not empty and is not a dpfractal store")
+    return True
+
+
 def prepare_store(job: Job, kernel_version: str) -> bool:
     """Create the store, or check an existing one matches; True when it was created.
 
     A store whose creation was interrupted is emptied and created again (no tile of it can be
-    trusted). Call with the store's lock held. Raises StoreMismatch or StoreError.
+    trusted), as is a folder holding only a killed creation's first partial file. Call with the
+    store's lock held. Raises StoreMismatch or StoreError.
     """
+    if not check_store(job, kernel_version):
+        return False
     store = open_store(job.store)
-    if store.read("zarr.json") is not None:
-        attributes = read_attributes(store)
-        if is_interrupted(attributes):
+    if store.exists() and store.entries():
+        if store.read("zarr.json") is not None:
             logger.warning("%s: its creation was interrupted; creating it again", store.location)
-            store.clear()
-        elif CREATED_MARKER not in attributes:
-            raise StoreError(
-                f"{store.location} is a zarr store but not a dpfractal one (no result_hash)"
-            )
-        else:
-            check_arrays(store, job)
-            differences = store_differences(job, kernel_version)
-            if differences:
-                raise StoreMismatch(store.location, differences)
-            return False
-    if store.exists():
-        if any(not _is_root_leftover(name) for name in store.entries()):
-            raise StoreError(f"{store.location} exists, is not empty and is not a dpfractal store")
-        store.clear()  # a creation killed while writing its first file
+        store.clear()
     create_store(job, kernel_version)
     return True
 

@@ -13,7 +13,7 @@ from pipeline.metrics import DONE_ARRAY, ArraySpec
 from pipeline.store.backend import StoreLocation, open_store
 from pipeline.tiling import Tile
 
-__all__ = ["done_tiles", "last_advanced", "write_tile"]
+__all__ = ["clear_tiles", "done_tiles", "last_advanced", "read_tile", "write_tile"]
 
 
 def write_tile(
@@ -60,3 +60,40 @@ def _tile_done(marker: zarr.Array, tile: Tile) -> bool:
 def last_advanced(location: StoreLocation) -> datetime | None:
     """When a done-marker chunk was last written (local time), or None before the first."""
     return open_store(location).newest_write(f"{DONE_ARRAY}/c")
+
+
+def read_tile(
+    location: StoreLocation, tile: Tile, arrays: Sequence[ArraySpec]
+) -> tuple[dict[str, npt.NDArray], dict[str, str]]:
+    """One tile of each array, and why each array that could not be read failed.
+
+    A checksum mismatch, a truncated chunk or an unreadable file lands in the second mapping,
+    keyed by array name; a missing chunk reads as the array's fill value, as zarr defines.
+    """
+    root = open_store(location).zarr_root(read_only=True)
+    values: dict[str, npt.NDArray] = {}
+    errors: dict[str, str] = {}
+    for spec in arrays:
+        try:
+            array = zarr.open_array(root, path=spec.name, mode="r")
+            values[spec.name] = np.asarray(array[tile.rows, tile.cols])
+        except Exception as exc:  # noqa: BLE001 - every way a chunk fails to decode is damage
+            # The first sentence: "Stored and computed checksum do not match", say.
+            first = " ".join(str(exc).split()).split(". ")[0][:200]
+            errors[spec.name] = f"{type(exc).__name__}: {first}"
+    return values, errors
+
+
+def clear_tiles(
+    location: StoreLocation, tiles: Sequence[Tile], arrays: Sequence[ArraySpec]
+) -> None:
+    """Mark tiles not computed: the done marker first, then every other array's fill value.
+
+    A whole chunk of fill value is deleted rather than written (zarr does not store empty
+    chunks), and no old chunk is read, so a chunk that no longer decodes is cleared too.
+    """
+    root = open_store(location).zarr_root()
+    for spec in sorted(arrays, key=lambda spec: spec.name != DONE_ARRAY):
+        array = zarr.open_array(root, path=spec.name, mode="r+")
+        for tile in tiles:
+            array[tile.rows, tile.cols] = np.full(tile.shape, spec.fill_value, dtype=spec.dtype)

@@ -1,0 +1,90 @@
+"""The verify command: read every chunk of a store, check it, and repair what is damaged."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pipeline.cli.jobs import cluster_settings
+from pipeline.cli.options import CommandError, SchedulerOpt, WorkersOpt
+from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.reports import print_report, say_cluster_started
+from pipeline.compute import (
+    VerifyReport,
+    cluster_client,
+    record_verification,
+    repair_tiles,
+    verify_job,
+)
+from pipeline.config import Cluster, Job
+from pipeline.errors import StoreDamaged
+from pipeline.store import StoreLocked, lock_store, saved_job
+
+__all__ = ["COMMANDS", "verify"]
+
+# Up to this many cells a store is verified in this process (reading and checking 10 M cells
+# takes seconds); larger ones on the job's cluster, as --scheduler or --workers may ask anyway.
+LOCAL_CELLS = 1 << 24
+
+
+def _record(job: Job, report: VerifyReport) -> None:
+    try:
+        with lock_store(job.store):
+            record_verification(job, report)
+    except StoreLocked:
+        console.print("note: a driver holds the store, so this verification is not recorded")
+
+
+def verify(
+    store: Annotated[Path, typer.Argument(help="A store made by `dpfractal run`.")],
+    recompute: Annotated[
+        float,
+        typer.Option(help="Also recompute this fraction of the tiles and compare bit for bit."),
+    ] = 0.0,
+    seed: Annotated[
+        int | None, typer.Option(help="Seed of the tiles --recompute picks (default: random).")
+    ] = None,
+    repair: Annotated[
+        bool, typer.Option("--repair", help="Recompute exactly the damaged tiles.")
+    ] = False,
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
+) -> None:
+    """Read every chunk of a store and check that its values agree with each other.
+
+    Exit status 3 when damage is found (and not repaired).
+    """
+    if not 0.0 <= recompute <= 1.0:
+        raise CommandError(f"--recompute: expected a fraction in [0, 1], got {recompute}")
+    job = saved_job(store)
+    if (
+        scheduler is None
+        and workers is None
+        and job.grid.shape[0] * job.grid.shape[1] <= LOCAL_CELLS
+    ):
+        cluster = Cluster(workers=0)
+    else:
+        cluster = cluster_settings(job, scheduler, workers)
+    with cluster_client(cluster, started=say_cluster_started) as client:
+        with JobProgress(f"verify {job.store.name}", console=console) as progress:
+            report = verify_job(job, client, progress, recompute, seed)
+        print_report(report, job.store)
+        broken = [check.tile for check in report.damaged]
+        if repair and (broken or report.coordinate_problems):
+            with JobProgress(f"repair {job.store.name}", console=console) as progress:
+                repair_tiles(job, broken, client, progress, bool(report.coordinate_problems))
+            with JobProgress(f"verify {job.store.name}", console=console) as progress:
+                report = verify_job(job, client, progress)
+            console.print(f"repaired {len(broken)} tiles; verified again:")
+            print_report(report, job.store)
+    _record(job, report)
+    damaged = len(report.damaged) + len(report.coordinate_problems)
+    if damaged:
+        hint = "" if repair else f"; `dpfractal verify {job.store} --repair` recomputes them"
+        raise StoreDamaged(f"{job.store}: {damaged} damaged tiles or coordinates{hint}")
+
+
+# (command, an example for its --help), registered by cli/app.py.
+COMMANDS = [(verify, "dpfractal verify out/seed-10M.zarr --recompute 0.05 --repair")]

@@ -1,0 +1,214 @@
+"""Verify a store tile by tile, and recompute what is damaged.
+
+Every chunk of a checksummed store is decoded (zarr checks its CRC-32C); each finished tile's
+values are checked against each other by its metrics' own rules; a sample of tiles may be
+recomputed and compared bit for bit. Tiles are checked here or on a dask cluster, like tasks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Literal
+
+import numpy as np
+import zarr
+from distributed import Client, as_completed
+
+from pipeline.compute.scheduler import ProgressReporter, run_tasks
+from pipeline.compute.tasks import TaskFailed, TaskStats, compute_tile
+from pipeline.config import Job
+from pipeline.metrics import DONE_ARRAY, job_metrics, skip_mask
+from pipeline.store import (
+    clear_tiles,
+    last_advanced,
+    lock_store,
+    open_store,
+    read_tile,
+    store_arrays,
+    write_record,
+)
+from pipeline.store.layout import COORDINATES, is_checksummed
+from pipeline.tiling import Tile, axis_centres, plan_tasks, plan_tiles, tile_centres
+
+__all__ = [
+    "TileCheck",
+    "VerifyReport",
+    "check_tile",
+    "record_verification",
+    "repair_tiles",
+    "verify_job",
+]
+
+State = Literal["intact", "pending", "damaged"]
+
+
+@dataclass(frozen=True)
+class TileCheck:
+    """What one tile's stored values are: intact, pending (not computed yet) or damaged."""
+
+    tile: Tile
+    state: State
+    problems: tuple[str, ...] = ()
+    recomputed: bool = False
+
+    @property
+    def points(self) -> int:
+        """Cells checked (for progress)."""
+        return self.tile.size
+
+    def describe(self) -> str:
+        """`tile (row r, col c; cells ...): problem; problem`."""
+        t = self.tile
+        where = f"tile (row {t.row}, col {t.col}; cells {t.row_start}:{t.row_stop} x "
+        return where + f"{t.col_start}:{t.col_stop}): " + "; ".join(self.problems)
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """A whole store's verification."""
+
+    checks: tuple[TileCheck, ...]
+    checksummed: bool
+    coordinate_problems: tuple[str, ...]
+
+    def tiles(self, state: State) -> list[Tile]:
+        return [check.tile for check in self.checks if check.state == state]
+
+    @property
+    def damaged(self) -> list[TileCheck]:
+        return [check for check in self.checks if check.state == "damaged"]
+
+    @property
+    def recomputed(self) -> int:
+        return sum(check.recomputed for check in self.checks)
+
+
+def check_tile(job: Job, tile: Tile, recompute: bool = False) -> TileCheck:
+    """Read one tile of every array and check it (worker side); optionally recompute it."""
+    specs = store_arrays(job)
+    values, errors = read_tile(job.store, tile, specs)
+    if errors:
+        problems = tuple(f"{name} cannot be read ({error})" for name, error in errors.items())
+        return TileCheck(tile, "damaged", problems)
+    status = values[DONE_ARRAY]
+    if not status.any():
+        return TileCheck(tile, "pending")  # not computed yet, or its writer was stopped
+    if not status.all():
+        return TileCheck(tile, "damaged", (f"{int((status == 0).sum())} cells pending",))
+    theta1, theta2 = tile_centres(job.grid, tile)
+    problems = []
+    for metric in job_metrics(job):
+        if metric.check is not None:
+            problems += metric.check(job, theta1, theta2, values)
+    if problems or not recompute:
+        return TileCheck(tile, "damaged" if problems else "intact", tuple(problems))
+    fresh = compute_tile(job, tile, job_metrics(job))
+    for spec in specs:
+        stored = values[spec.name].tobytes()
+        if np.asarray(fresh[spec.name], dtype=spec.dtype).tobytes() != stored:
+            problems.append(f"{spec.name} differs from a fresh computation")
+    return TileCheck(tile, "damaged" if problems else "intact", tuple(problems), recomputed=True)
+
+
+def _coordinate_problems(job: Job) -> tuple[str, ...]:
+    root = open_store(job.store).zarr_root(read_only=True)
+    problems = []
+    for name, expected in axis_centres(job.grid).items():
+        try:
+            stored = np.asarray(zarr.open_array(root, path=name, mode="r")[:])
+        except Exception as exc:  # noqa: BLE001 - any failure to decode is damage
+            problems.append(f"{name} cannot be read ({type(exc).__name__}: {exc})"[:300])
+            continue
+        if stored.tobytes() != expected.tobytes():
+            problems.append(f"{name} does not hold the grid's cell centres")
+    return tuple(problems)
+
+
+def _checksummed(job: Job) -> bool:
+    root = open_store(job.store).zarr_root(read_only=True)
+    names = [spec.name for spec in store_arrays(job)] + list(COORDINATES)
+    return all(is_checksummed(zarr.open_array(root, path=name, mode="r")) for name in names)
+
+
+def verify_job(
+    job: Job,
+    client: Client | None = None,
+    progress: ProgressReporter | None = None,
+    recompute: float = 0.0,
+    seed: int | None = None,
+) -> VerifyReport:
+    """Check every tile of the job's store (a `recompute` fraction of them recomputed too)."""
+    plan = plan_tiles(job.grid)
+    chosen = set(random.Random(seed).sample(plan, round(recompute * len(plan))))
+    if progress is not None:
+        progress.start(len(plan), sum(tile.size for tile in plan))
+    checks = []
+    if client is None:
+        for tile in plan:
+            checks.append(check_tile(job, tile, tile in chosen))
+            if progress is not None:
+                progress.advance(checks[-1].points)
+    else:
+        store = hashlib.sha256(str(job.store).encode()).hexdigest()[:12]
+        keys = [f"dpfractal-verify-{store}-{tile.row}-{tile.col}" for tile in plan]
+        flags = [tile in chosen for tile in plan]
+        futures = client.map(check_tile, plan, flags, job=job, key=keys, pure=False)
+        try:
+            for future in as_completed(futures):
+                try:
+                    checks.append(future.result())
+                except Exception as exc:
+                    raise TaskFailed(f"task {future.key} failed: {exc}") from exc
+                future.release()
+                if progress is not None:
+                    progress.advance(checks[-1].points)
+        except BaseException:
+            client.cancel(futures)
+            raise
+    return VerifyReport(
+        checks=tuple(sorted(checks, key=lambda check: check.tile)),
+        checksummed=_checksummed(job),
+        coordinate_problems=_coordinate_problems(job),
+    )
+
+
+def record_verification(job: Job, report: VerifyReport) -> None:
+    """Keep the outcome in the store, for `dpfractal status`."""
+    advanced = last_advanced(job.store)
+    write_record(
+        job.store,
+        "verified",
+        {
+            "at": datetime.now(UTC).isoformat(timespec="seconds"),
+            "map_last_advanced": None if advanced is None else advanced.isoformat(),
+            "tiles": len(report.checks),
+            "intact": len(report.tiles("intact")),
+            "pending": len(report.tiles("pending")),
+            "damaged": len(report.damaged),
+            "checksummed": report.checksummed,
+        },
+    )
+
+
+def repair_tiles(
+    job: Job,
+    tiles: Sequence[Tile],
+    client: Client | None = None,
+    progress: ProgressReporter | None = None,
+    rewrite_coordinates: bool = False,
+) -> list[TaskStats]:
+    """Mark exactly these tiles pending and compute them again (holding the store's lock)."""
+    with lock_store(job.store):
+        clear_tiles(job.store, tiles, store_arrays(job))
+        if rewrite_coordinates:
+            root = open_store(job.store).zarr_root()
+            for name, values in axis_centres(job.grid).items():
+                zarr.open_array(root, path=name, mode="r+")[:] = values
+        tasks = plan_tasks(job.grid, tiles, skip_mask(job, job_metrics(job)))
+        if progress is not None:
+            progress.start(len(tasks), sum(task.points for task in tasks))
+        return run_tasks(job, tasks, client, progress)

@@ -1,0 +1,61 @@
+"""Reading a job's YAML file: any file a user points at is read into plain data or refused in
+one line (too large, not UTF-8, not YAML, nested too deeply), never a traceback.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pipeline.errors import ConfigError
+
+__all__ = ["MAX_BYTES", "MAX_DEPTH", "read_config_file"]
+
+# A job is a few hundred bytes; these bound what a mistaken path (a store, a log) can cost.
+MAX_BYTES = 1 << 20
+MAX_DEPTH = 16
+
+
+def read_config_file(path: Path) -> Any:
+    """The YAML document in `path` as plain data; ConfigError naming the file otherwise."""
+    try:
+        with path.open("rb") as file:
+            raw = file.read(MAX_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
+    if len(raw) > MAX_BYTES:
+        raise ConfigError(f"{path}: too large for a job config (over {MAX_BYTES:,} bytes)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start})"
+        ) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ConfigError(f"{path}: not valid YAML: {exc.problem or exc.context}{where}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a job config") from None
+    if _depth(data) > MAX_DEPTH:
+        raise ConfigError(f"{path}: nested too deeply to be a job config (over {MAX_DEPTH} levels)")
+    return data
+
+
+def _depth(data: Any) -> int:
+    # Iterative, so that the check itself cannot overflow the stack.
+    deepest, stack = 0, [(data, 1)]
+    while stack:
+        item, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if isinstance(item, dict):
+            stack += [(value, depth + 1) for value in item.values()]
+        elif isinstance(item, list):
+            stack += [(value, depth + 1) for value in item]
+    return deepest
