@@ -102,17 +102,33 @@ def test_a_killed_creation_by_sigkill_is_recreated(write_config, reference: Path
     _assert_same_store(job.store, reference)
 
 
-def test_status_and_resume_explain_an_interrupted_creation(
-    write_config, capsys: pytest.CaptureFixture[str]
+def test_resume_creates_an_interrupted_store_again_from_its_saved_config(
+    write_config, reference: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     job = load_job(write_config(grid=GRID))
     job.store.mkdir()
-    creation_steps(job, kernels.KERNEL_VERSION)[0]()
+    creation_steps(job, kernels.KERNEL_VERSION)[0]()  # the tag and the config, nothing more
+    capsys.readouterr()
+    assert main(["status", str(job.store)]) == 2
+    err = capsys.readouterr().err
+    assert f"`dpfractal resume {job.store}` creates it again" in err
+    assert "Traceback" not in err
+    assert main(["resume", str(job.store)]) == 0
+    _assert_same_store(job.store, reference)
+
+
+def test_an_interrupted_store_without_its_config_says_exactly_what_to_run(
+    write_config, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Stores created before the config was saved with the first write hold only the tag.
+    job = load_job(write_config(grid=GRID))
+    zarr.create_group(store=job.store, attributes={"dpfractal_store_format": 1})
     capsys.readouterr()
     for command in ("status", "resume"):
         assert main([command, str(job.store)]) == 2
         err = capsys.readouterr().err
-        assert "was not fully created" in err and "Traceback" not in err
+        assert f"`dpfractal run CONFIG --store {job.store}` with its config creates it again" in err
+        assert "Traceback" not in err and len(err.splitlines()) == 1
 
 
 def test_a_foreign_zarr_group_is_never_emptied(tmp_path: Path) -> None:

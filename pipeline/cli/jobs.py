@@ -13,7 +13,14 @@ import kernels
 from pipeline.cli.options import SchedulerOpt, WorkersOpt
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import print_report, report, say_cluster_started
-from pipeline.compute import RunSummary, cluster_client, run_job, submit_job, verify_job
+from pipeline.compute import (
+    RunSummary,
+    cluster_client,
+    run_job,
+    submit_job,
+    tasks_on_scheduler,
+    verify_job,
+)
 from pipeline.config import Cluster, Job, load_job
 from pipeline.errors import Interrupted, StoreDamaged
 from pipeline.store import (
@@ -30,9 +37,6 @@ from pipeline.store import (
 from pipeline.tiling import lost_symmetry, plan_tiles
 
 __all__ = ["COMMANDS", "cluster_settings", "run_jobs"]
-
-# A store without a driver whose last tile landed this recently (s) is taken as running.
-_RECENT_S = 120
 
 
 def cluster_settings(job: Job, scheduler: str | None, workers: int | None) -> Cluster:
@@ -115,8 +119,8 @@ def resume(
         typer.Option("--repair", help="Verify the store first and recompute its damaged tiles."),
     ] = False,
 ) -> None:
-    """Continue a job from the config saved in its store."""
-    job = saved_job(store)
+    """Continue a job from the config saved in its store (even one stopped while created)."""
+    job = saved_job(store, interrupted=True)
     run_jobs([job], cluster_settings(job, scheduler, workers), repair=repair)
 
 
@@ -135,10 +139,8 @@ def status(
         state = "complete"
     elif is_locked(job.store):
         state = "running (a driver holds the store)"
-    elif ago is not None and ago < _RECENT_S:
-        state = "incomplete, no driver; tiles landed recently, so a submitted job may be running"
     else:
-        state = "incomplete, no driver (`dpfractal resume STORE` continues it)"
+        state = _without_driver(job)
     when = "never" if advanced is None else f"{advanced:%Y-%m-%d %H:%M:%S} ({ago:.0f} s ago)"
     console.print(f"store: {job.store}")
     console.print(
@@ -152,6 +154,21 @@ def status(
     console.print(f"state: {state}")
     console.print(f"last advanced: {when}")
     console.print(f"verified: {_verified(job, advanced)}")
+
+
+def _without_driver(job: Job) -> str:
+    # No driver: a job submitted to a cluster may still be running there; ask its scheduler.
+    resume = f"`dpfractal resume {job.store}` continues it"
+    submitted = read_record(job.store, "submitted")
+    if submitted is None or not isinstance(submitted.get("scheduler"), str):
+        return f"incomplete, no driver ({resume})"
+    where = f"submitted to {submitted['scheduler']} at {submitted.get('at', '?')}"
+    left = tasks_on_scheduler(submitted["scheduler"], str(submitted.get("key_prefix", "")))
+    if left is None:
+        return f"incomplete, no driver; {where}, which does not answer ({resume})"
+    if left == 0:
+        return f"incomplete, no driver; {where}, which holds none of its tasks ({resume})"
+    return f"running on the cluster: {where}, {left} of its tasks still there"
 
 
 def _verified(job: Job, advanced: datetime | None) -> str:
@@ -183,7 +200,7 @@ def submit(
         job = job.model_copy(update={"store": store.resolve()})
     with cluster_client(Cluster(scheduler=scheduler)) as client:
         assert client is not None  # a scheduler address always gives a client
-        count = submit_job(job, client)
+        count = submit_job(job, client, scheduler)
     console.print(
         f"submitted {count} tasks for {job.store}; follow with: dpfractal status {job.store}"
     )

@@ -3,7 +3,12 @@ one place a dask client or LocalCluster is made. Imports no rich, typer, xarray,
 matplotlib, so workers stay light.
 """
 
-from pipeline.compute.cluster import ClusterUnreachable, cluster_client, local_cluster
+from pipeline.compute.cluster import (
+    ClusterUnreachable,
+    cluster_client,
+    local_cluster,
+    tasks_on_scheduler,
+)
 from pipeline.compute.scheduler import (
     ProgressReporter,
     RunSummary,
@@ -40,5 +45,6 @@ __all__ = [
     "run_job",
     "run_tasks",
     "submit_job",
+    "tasks_on_scheduler",
     "verify_job",
 ]

@@ -24,6 +24,7 @@ __all__ = [
     "cluster_client",
     "local_cluster",
     "quiet_dask",
+    "tasks_on_scheduler",
 ]
 
 # Seconds to wait for a scheduler before giving up (distributed retries refused connections).
@@ -138,3 +139,19 @@ def cluster_client(
             if started is not None:
                 started(workers, time.perf_counter() - start)
             yield client
+
+
+def tasks_on_scheduler(address: str, prefix: str, timeout_s: float = 3.0) -> int | None:
+    """How many tasks with keys starting with `prefix` a scheduler holds; None: no answer."""
+    from distributed import Client
+
+    def count(dask_scheduler: object, prefix: str = prefix) -> int:
+        # Runs on the scheduler (pickled by value: the scheduler need not have dpfractal).
+        return sum(str(key).startswith(prefix) for key in dask_scheduler.tasks)  # type: ignore[attr-defined]
+
+    with quiet_dask():
+        try:
+            with Client(address, timeout=timeout_s) as client:
+                return int(client.run_on_scheduler(count))
+        except (OSError, TimeoutError):
+            return None

@@ -11,6 +11,7 @@ import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from typing import Protocol
 
 from distributed import Client, as_completed, fire_and_forget
@@ -19,7 +20,7 @@ import kernels
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
 from pipeline.config import Job
 from pipeline.metrics import job_metrics, skip_mask
-from pipeline.store import done_tiles, lock_store, prepare_store
+from pipeline.store import done_tiles, lock_store, prepare_store, write_record
 from pipeline.tiling import TileTask, lost_symmetry, pending_tiles, plan_tasks, plan_tiles
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "run_job",
     "run_tasks",
     "submit_job",
+    "task_key_prefix",
 ]
 
 logger = logging.getLogger(__name__)
@@ -71,11 +73,16 @@ class RunSummary:
         return self.write_s / self.capacity_s if self.capacity_s > 0 else 0.0
 
 
-def _task_key(job: Job, task: TileTask) -> str:
+def task_key_prefix(job: Job) -> str:
+    """What the keys of one store's tile tasks start with, on any cluster."""
     # Deterministic keys: the same tile of one store submitted twice runs once on a cluster,
     # while the same job aimed at two stores stays two sets of tasks.
     store = hashlib.sha256(f"{job.store}:{job.result_hash()}".encode()).hexdigest()[:12]
-    return f"dpfractal-tile-{store}-{task.tile.row}-{task.tile.col}"
+    return f"dpfractal-tile-{store}-"
+
+
+def _task_key(job: Job, task: TileTask) -> str:
+    return f"{task_key_prefix(job)}{task.tile.row}-{task.tile.col}"
 
 
 def run_tasks(
@@ -154,15 +161,25 @@ def run_job(
     return summary
 
 
-def submit_job(job: Job, client: Client) -> int:
+def submit_job(job: Job, client: Client, scheduler: str) -> int:
     """Hand the job's missing tiles to the cluster and return the number of tasks submitted.
 
-    The tasks write to the store themselves and run on after this client is gone.
+    The tasks write to the store themselves and run on after this client is gone; the store
+    records the submission (`scheduler`: the address, for `dpfractal status` to ask).
     """
-
     with lock_store(job.store):
         prepare_store(job, kernels.KERNEL_VERSION)
         _, _, tasks = plan_job(job)
+        write_record(
+            job.store,
+            "submitted",
+            {
+                "scheduler": scheduler,
+                "at": datetime.now(UTC).isoformat(timespec="seconds"),
+                "tasks": len(tasks),
+                "key_prefix": task_key_prefix(job),
+            },
+        )
     futures = client.map(
         compute_task, tasks, job=job, key=[_task_key(job, task) for task in tasks], pure=False
     )

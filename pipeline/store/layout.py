@@ -96,10 +96,13 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
     n_rows, n_cols = job.grid.shape
 
     def create_root() -> None:
-        # Only a tag: it tells an interrupted creation from a foreign zarr store.
-        zarr.create_group(
-            store=store.zarr_root(), attributes={"dpfractal_store_format": FORMAT_VERSION}
-        )
+        # A tag, which tells an interrupted creation from a foreign zarr store, and the config,
+        # from which `dpfractal resume` creates an interrupted store again.
+        attributes = {
+            "dpfractal_store_format": FORMAT_VERSION,
+            "config": job.model_dump(mode="json"),
+        }
+        zarr.create_group(store=store.zarr_root(), attributes=attributes)
 
     def create_grid_array(spec: ArraySpec) -> None:
         zarr.open_group(store.zarr_root(), mode="r+").create_array(

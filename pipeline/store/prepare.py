@@ -53,20 +53,32 @@ def is_locked(location: StoreLocation) -> bool:
         return True
 
 
-def saved_job(location: StoreLocation) -> Job:
-    """The job saved in a store, with its store path set to where the store is now."""
+def saved_job(location: StoreLocation, interrupted: bool = False) -> Job:
+    """The job saved in a store, with its store path set to where the store is now.
+
+    A store whose creation was interrupted is refused, saying what creates it again, unless
+    `interrupted` (for `resume`, which then creates it from the config it already holds).
+    """
     store = open_store(location)
     attributes = read_attributes(store)
+    config = attributes.get("config")
     if is_interrupted(attributes):
+        if interrupted and isinstance(config, dict):
+            return load_job(dict(config) | {"store": store.location})
+        again = (
+            f"`dpfractal resume {store.location}` creates it again"
+            if isinstance(config, dict)
+            else f"`dpfractal run CONFIG --store {store.location}` with its config creates it again"
+        )
         raise StoreError(
             f"{store.location} was not fully created (its first run was stopped while creating "
-            "it); `dpfractal run CONFIG` with its config creates it again"
+            f"it); {again}"
         )
-    if "config" not in attributes:
+    if not isinstance(config, dict):
         raise StoreError(
             f"{store.location} is a zarr store but not a dpfractal one (no config attribute)"
         )
-    job = load_job(dict(attributes["config"]) | {"store": store.location})
+    job = load_job(dict(config) | {"store": store.location})
     check_arrays(store, job)
     return job
 
