@@ -146,7 +146,7 @@ def _corpus() -> list[Path]:
 
 def expected_message(path: Path) -> str:
     """The fragment a bad config's error must contain, from its `# expect: ...` first line."""
-    first = path.read_text().splitlines()[0]
+    first = path.read_bytes().split(b"\n")[0].decode()  # some of the corpus is not UTF-8
     assert first.startswith("# expect: "), path
     return first.removeprefix("# expect: ")
 

@@ -7,6 +7,7 @@ recomputed and compared bit for bit. Tiles are checked here or on a dask cluster
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import random
 from collections.abc import Sequence
@@ -156,7 +157,8 @@ def verify_job(
         store = hashlib.sha256(str(job.store).encode()).hexdigest()[:12]
         keys = [f"dpfractal-verify-{store}-{tile.row}-{tile.col}" for tile in plan]
         flags = [tile in chosen for tile in plan]
-        futures = client.map(check_tile, plan, flags, job=job, key=keys, pure=False)
+        check = functools.partial(check_tile, job)
+        futures = client.map(check, plan, flags, key=keys, pure=False)
         try:
             for future in as_completed(futures):
                 try:
