@@ -11,11 +11,13 @@ import yaml
 
 from pipeline.errors import ConfigError
 
-__all__ = ["MAX_BYTES", "MAX_DEPTH", "read_config_file"]
+__all__ = ["MAX_BYTES", "MAX_DEPTH", "MAX_NODES", "read_config_file"]
 
-# A job is a few hundred bytes; these bound what a mistaken path (a store, a log) can cost.
+# A job is a few hundred bytes; these bound what a mistaken path (a store, a log) or a crafted
+# file (YAML aliases: a list that holds itself, "billion laughs") can cost.
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 16
+MAX_NODES = 100_000
 
 
 def read_config_file(path: Path) -> Any:
@@ -38,24 +40,30 @@ def read_config_file(path: Path) -> Any:
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ConfigError(f"{path}: not valid YAML: {exc.problem or exc.context}{where}") from None
+        what = exc.problem or exc.context or "cannot be parsed"
+        raise ConfigError(f"{path}: not valid YAML: {what}{where}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {' '.join(str(exc).split())}") from None
     except RecursionError:
         raise ConfigError(f"{path}: nested too deeply to be a job config") from None
-    if _depth(data) > MAX_DEPTH:
-        raise ConfigError(f"{path}: nested too deeply to be a job config (over {MAX_DEPTH} levels)")
+    _check_size(path, data)
     return data
 
 
-def _depth(data: Any) -> int:
-    # Iterative, so that the check itself cannot overflow the stack.
-    deepest, stack = 0, [(data, 1)]
+def _check_size(path: Path, data: Any) -> None:
+    # Iterative, so that the check cannot overflow the stack, and bounded in depth and in nodes
+    # visited, so that aliases (shared or self-referencing nodes) cannot make it run forever.
+    stack, nodes = [(data, 1)], 0
     while stack:
         item, depth = stack.pop()
-        deepest = max(deepest, depth)
+        nodes += 1
+        if depth > MAX_DEPTH:
+            raise ConfigError(
+                f"{path}: nested too deeply to be a job config (over {MAX_DEPTH} levels)"
+            )
+        if nodes > MAX_NODES:
+            raise ConfigError(f"{path}: too many values for a job config (over {MAX_NODES:,})")
         if isinstance(item, dict):
             stack += [(value, depth + 1) for value in item.values()]
         elif isinstance(item, list):
             stack += [(value, depth + 1) for value in item]
-    return deepest

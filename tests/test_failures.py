@@ -192,3 +192,8 @@ def test_a_failed_task_is_our_line_alone_and_a_good_run_is_quiet(write_config) -
     assert run.returncode == 1
     line = _one_line(run.stderr)
     assert line.startswith("error: task dpfractal-tile-") and "rerun to continue" in line
+
+
+def test_a_malformed_scheduler_address_is_one_line(write_config, capsys) -> None:
+    assert main(["run", str(write_config()), "--scheduler", "nonsense://x"]) == 1
+    assert "cannot reach the scheduler at nonsense://x" in _one_line(capsys.readouterr().err)

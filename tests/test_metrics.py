@@ -101,3 +101,16 @@ def test_a_kernel_nan_fails_the_tile_naming_it(tmp_path: Path) -> None:
         "extra": tile.shape,
     }
     assert set(np.unique(values["status"])) <= {STATUS_FLIPPED, STATUS_NO_FLIP, 3}
+
+
+def test_a_flip_just_before_t_max_may_round_up_in_float32(tmp_path: Path) -> None:
+    # float32(3.4) > 3.4: a flip at 3.3999999 s is stored as float32(3.4), which is fine.
+    job = load_job(tiny_config(tmp_path / "s.zarr", flip={"t_max": 3.4}))
+    theta1, theta2 = np.array([2.0]), np.array([2.5])
+    values = {"flip_time": np.array([np.float32(3.4)]), "status": np.array([STATUS_FLIPPED])}
+    assert float(np.float32(3.4)) > 3.4
+    assert FLIP_TIME.check(job, theta1, theta2, values) == []
+    values["flip_time"] = np.array([np.float32(3.5)])
+    assert FLIP_TIME.check(job, theta1, theta2, values) == [
+        "1 flipped cells without a flip time in [0, t_max]"
+    ]

@@ -128,6 +128,8 @@ def test_render_reports_the_fraction_not_computed(store: Path, tmp_path: Path) -
         (["zoom", "{store}", "nowhere"], "no zoom 'nowhere'"),
         (["zoom", "{absent}", "bud"], "no such store"),
         (["energetics", "--model", "spring"], "--model"),
+        (["energetics", "--g", "inf"], "--g: must be a finite number > 0"),
+        (["perturbation", "--t-end", "inf"], "--t-end a finite number"),
         (["perturbation", "--epsilon", "0"], "--epsilon"),
     ],
 )

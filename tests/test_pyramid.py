@@ -137,3 +137,16 @@ def test_a_pyramid_older_than_its_map_is_not_used(store: Path, tmp_path: Path) -
     assert len(open_levels(copy)) == 1
     write_pyramid(copy, tile=16)
     assert len(open_levels(copy)) == 3
+
+
+def test_every_level_is_checksummed(store: Path) -> None:
+    import zarr
+
+    from pipeline.store.layout import is_checksummed
+
+    levels = [entry["path"] for entry in zarr.open_group(store).attrs["multiscales"][0]["datasets"]]
+    assert levels == [".", "1", "2"]
+    for level in levels[1:]:
+        group = zarr.open_group(store, path=level, mode="r")
+        for name in ("flip_time", "status", "theta1", "theta2"):
+            assert is_checksummed(group[name]), f"level {level}: {name}"

@@ -259,3 +259,53 @@ def test_verify_on_a_cluster_agrees(
     there = capsys.readouterr().out
     assert here.splitlines()[-3:] == there.splitlines()[-3:]
     assert "6 recomputed: all bit-identical" in there
+
+
+def test_recompute_and_repair_refuse_a_store_of_another_kernel(
+    store: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    zarr.open_group(store, mode="r+").update_attributes({"kernel_version": "0.9.0"})
+    assert main(["verify", str(store)]) == 0  # the checks need no kernel
+    capsys.readouterr()
+    for option in ("--recompute=0.5", "--repair"):
+        assert main(["verify", str(store), option]) == 2
+        assert "kernel_version: store has '0.9.0'" in capsys.readouterr().err
+
+
+def test_resume_repair_of_a_store_stopped_while_created_creates_it(
+    write_config, tmp_path: Path
+) -> None:
+    import kernels
+    from pipeline.store import creation_steps
+
+    job = load_job(write_config(grid=GRID))
+    job.store.mkdir()
+    for step in creation_steps(job, kernels.KERNEL_VERSION)[:3]:
+        step()
+    assert main(["resume", str(job.store), "--repair"]) == 0
+    assert store_arrays(job.store)[1].all()
+
+
+def test_repair_waits_for_a_submitted_job_that_still_has_tasks(
+    store: Path, reference: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # A scheduler without workers: the submitted task stays there, unfinished.
+    cluster = DaskCluster(tmp_path)
+    try:
+        _chunk(store, "status", 0, 0).unlink()
+        config = _write(saved_job(store))
+        assert main(["submit", str(config), "--scheduler", cluster.address]) == 0
+        capsys.readouterr()
+        assert main(["status", str(store)]) == 0
+        assert "running on the cluster: submitted to" in capsys.readouterr().out
+        _damage(store, "flip a bit")
+        assert main(["verify", str(store), "--repair"]) == 2
+        assert "still has 1 tasks there; repair it once they are done" in capsys.readouterr().err
+    finally:
+        cluster.close()
+    capsys.readouterr()
+    assert main(["status", str(store)]) == 0
+    assert "which does not answer" in capsys.readouterr().out
+    assert main(["verify", str(store), "--repair"]) == 0
+    assert main(["resume", str(store)]) == 0
+    assert chunk_bytes(store) == chunk_bytes(reference)

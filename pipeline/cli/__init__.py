@@ -1,5 +1,6 @@
-"""The `dpfractal` command line: app (registration, the exit-status table), jobs, pictures,
-zoom, experiments, shared options and progress. Nothing else in the project imports it.
+"""The `dpfractal` command line: app (registration, the exit-status table, signals), jobs,
+verify, pictures, zoom, experiments, shared options, progress and reports. Nothing else in the
+project imports it.
 """
 
 from pipeline.cli.app import app, main

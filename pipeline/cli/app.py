@@ -20,10 +20,13 @@ from typing import Any
 
 import typer
 
-# This typer vendors its own click: its parser raises these, not the `click` package's.
-from typer._click import exceptions as parser_errors
+try:  # typer >= 0.20 vendors its own click: its parser raises these, not the `click` package's
+    from typer._click import exceptions as parser_errors
+except ImportError:  # older typer uses click itself
+    from click import exceptions as parser_errors  # type: ignore[no-redef]
 
 from pipeline.cli import experiments, jobs, pictures, verify, zoom
+from pipeline.compute import TaskFailed
 from pipeline.errors import Interrupted, RunFailed, StoreDamaged, UserError
 
 __all__ = ["EXIT_STATUS", "app", "main", "shorten"]
@@ -40,7 +43,8 @@ def _os_error(exc: OSError) -> str:
 # (error type, exit status, the one line it prints); the first matching row applies.
 EXIT_STATUS: tuple[tuple[type[BaseException], int, Callable[[Any], str]], ...] = (
     (UserError, 2, str),
-    (RunFailed, 1, lambda exc: f"{exc}; finished tiles are kept, rerun to continue"),
+    (TaskFailed, 1, lambda exc: f"{exc}; finished tiles are kept, rerun to continue"),
+    (RunFailed, 1, str),
     (StoreDamaged, 3, str),
     (OSError, 1, _os_error),
 )

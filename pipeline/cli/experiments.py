@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -28,8 +29,8 @@ def _physics(model: str, g: float, length: float, mass: float) -> kernels.Pendul
     if model not in kernels.MODELS:
         raise CommandError(f"--model: expected point or rod, got {model!r}")
     for name, value in (("--g", g), ("--length", length), ("--mass", mass)):
-        if not value > 0:
-            raise CommandError(f"{name}: must be > 0, got {value}")
+        if not (math.isfinite(value) and value > 0):
+            raise CommandError(f"{name}: must be a finite number > 0, got {value}")
     return kernels.Pendulum(model=model, g=g, length=length, mass=mass)
 
 
@@ -68,8 +69,8 @@ def perturbation(
     physics = _physics(model, g, length, mass)
     if not 0 < abs(epsilon) < 1:
         raise CommandError(f"--epsilon: expected 0 < |ε| < 1 rad, got {epsilon}")
-    if frames < 2 or not t_end > 0:
-        raise CommandError("--frames must be at least 2 and --t-end > 0")
+    if frames < 2 or not (math.isfinite(t_end) and t_end > 0):
+        raise CommandError("--frames must be at least 2 and --t-end a finite number > 0")
     divergence = diverge(physics, epsilon, t_end)
     tag = f"{model}-eps{epsilon:g}"
     plot = plot_divergence(divergence, physics, out / f"perturbation-{tag}-separation.png")

@@ -16,23 +16,22 @@ from pipeline.cli.reports import print_report, report, say_cluster_started
 from pipeline.compute import (
     RunSummary,
     cluster_client,
+    mark_pending,
     run_job,
     submit_job,
     tasks_on_scheduler,
     verify_job,
 )
 from pipeline.config import Cluster, Job, load_job
-from pipeline.errors import Interrupted, StoreDamaged
+from pipeline.errors import Interrupted
 from pipeline.store import (
     check_store,
-    clear_tiles,
     done_tiles,
     is_locked,
     last_advanced,
     lock_store,
     read_record,
     saved_job,
-    store_arrays,
 )
 from pipeline.tiling import lost_symmetry, plan_tiles
 
@@ -57,8 +56,7 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     once; an interrupted run says which store to resume. With `repair`, each store is verified
     first and its damaged tiles are marked pending, so the run computes them again.
     """
-    for job in jobs:
-        check_store(job, kernels.KERNEL_VERSION)
+    fresh = {job.store: check_store(job, kernels.KERNEL_VERSION) for job in jobs}
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
         for job in jobs:
@@ -66,7 +64,7 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
             if note is not None:
                 console.print(f"note: {job.store.name}: {note}")
             try:
-                if repair:
+                if repair and not fresh[job.store]:  # a store to create has nothing to repair
                     _mark_damage_pending(job, client)
                 with JobProgress(job.store.name, console=console) as progress:
                     summaries.append(run_job(job, client, progress))
@@ -78,16 +76,14 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
 
 
 def _mark_damage_pending(job: Job, client: Client | None) -> None:
+    # Verify, then mark the damaged tiles pending so that the run computes them with the rest.
+    # The lock is let go between this and the run (which takes it again): a driver starting in
+    # between would compute the same tiles, to the same bytes.
     with JobProgress(f"verify {job.store.name}", console=console) as progress:
         found = verify_job(job, client, progress)
     print_report(found, job.store)
     with lock_store(job.store):
-        clear_tiles(job.store, [check.tile for check in found.damaged], store_arrays(job))
-    if found.coordinate_problems:
-        raise StoreDamaged(
-            f"{job.store}: its coordinates are damaged; `dpfractal verify {job.store} --repair` "
-            "rewrites them"
-        )
+        mark_pending(job, found)
 
 
 def run(
@@ -160,7 +156,9 @@ def _without_driver(job: Job) -> str:
     # No driver: a job submitted to a cluster may still be running there; ask its scheduler.
     resume = f"`dpfractal resume {job.store}` continues it"
     submitted = read_record(job.store, "submitted")
-    if submitted is None or not isinstance(submitted.get("scheduler"), str):
+    if submitted is None or not all(
+        isinstance(submitted.get(key), str) for key in ("scheduler", "key_prefix")
+    ):
         return f"incomplete, no driver ({resume})"
     where = f"submitted to {submitted['scheduler']} at {submitted.get('at', '?')}"
     left = tasks_on_scheduler(submitted["scheduler"], str(submitted.get("key_prefix", "")))

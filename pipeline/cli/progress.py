@@ -28,7 +28,6 @@ class JobProgress:
     """
 
     def __init__(self, label: str, console: Console | None = None) -> None:
-        self._label = label
         self._bar = rich.progress.Progress(
             rich.progress.TextColumn("[bold]{task.description}"),
             rich.progress.BarColumn(),

@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+import kernels
 from pipeline.cli.jobs import cluster_settings
 from pipeline.cli.options import CommandError, SchedulerOpt, WorkersOpt
 from pipeline.cli.progress import JobProgress, console
@@ -20,7 +21,7 @@ from pipeline.compute import (
 )
 from pipeline.config import Cluster, Job
 from pipeline.errors import StoreDamaged
-from pipeline.store import StoreLocked, lock_store, saved_job
+from pipeline.store import StoreLocked, check_store, lock_store, saved_job
 
 __all__ = ["COMMANDS", "verify"]
 
@@ -59,6 +60,8 @@ def verify(
     if not 0.0 <= recompute <= 1.0:
         raise CommandError(f"--recompute: expected a fraction in [0, 1], got {recompute}")
     job = saved_job(store)
+    if recompute or repair:  # computing with another kernel than the store's would differ
+        check_store(job, kernels.KERNEL_VERSION)
     if (
         scheduler is None
         and workers is None
@@ -74,7 +77,7 @@ def verify(
         broken = [check.tile for check in report.damaged]
         if repair and (broken or report.coordinate_problems):
             with JobProgress(f"repair {job.store.name}", console=console) as progress:
-                repair_tiles(job, broken, client, progress, bool(report.coordinate_problems))
+                repair_tiles(job, report, client, progress)
             with JobProgress(f"verify {job.store.name}", console=console) as progress:
                 report = verify_job(job, client, progress)
             console.print(f"repaired {len(broken)} tiles; verified again:")

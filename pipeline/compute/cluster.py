@@ -126,7 +126,7 @@ def cluster_client(
         if cluster.scheduler is not None:
             try:
                 client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:  # ValueError: a malformed address
                 raise ClusterUnreachable(
                     f"cannot reach the scheduler at {cluster.scheduler} ({exc})"
                 ) from None
@@ -149,9 +149,18 @@ def tasks_on_scheduler(address: str, prefix: str, timeout_s: float = 3.0) -> int
         # Runs on the scheduler (pickled by value: the scheduler need not have dpfractal).
         return sum(str(key).startswith(prefix) for key in dask_scheduler.tasks)  # type: ignore[attr-defined]
 
-    with quiet_dask():
+    answer: list[int] = []
+
+    def ask() -> None:
         try:
             with Client(address, timeout=timeout_s) as client:
-                return int(client.run_on_scheduler(count))
-        except (OSError, TimeoutError):
-            return None
+                answer.append(int(client.run_on_scheduler(count)))
+        except (OSError, TimeoutError, ValueError):
+            pass  # no answer
+
+    # In a daemon thread, so that a scheduler that accepts but never answers cannot hang us.
+    with quiet_dask():
+        asking = threading.Thread(target=ask, daemon=True)
+        asking.start()
+        asking.join(timeout=2 * timeout_s)
+    return answer[0] if answer else None

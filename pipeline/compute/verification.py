@@ -10,7 +10,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import random
-from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Literal
@@ -19,15 +18,19 @@ import numpy as np
 import zarr
 from distributed import Client, as_completed
 
+from pipeline.compute.cluster import tasks_on_scheduler
 from pipeline.compute.scheduler import ProgressReporter, run_tasks
-from pipeline.compute.tasks import TaskFailed, TaskStats, compute_tile
+from pipeline.compute.tasks import TaskStats, compute_tile
 from pipeline.config import Job
+from pipeline.errors import RunFailed
 from pipeline.metrics import DONE_ARRAY, job_metrics, skip_mask
 from pipeline.store import (
+    StoreError,
     clear_tiles,
     last_advanced,
     lock_store,
     open_store,
+    read_record,
     read_tile,
     store_arrays,
     write_record,
@@ -39,6 +42,7 @@ __all__ = [
     "TileCheck",
     "VerifyReport",
     "check_tile",
+    "mark_pending",
     "record_verification",
     "repair_tiles",
     "verify_job",
@@ -70,11 +74,12 @@ class TileCheck:
 
 @dataclass(frozen=True)
 class VerifyReport:
-    """A whole store's verification."""
+    """A whole store's verification, of the map as it was when the last tile before it landed."""
 
     checks: tuple[TileCheck, ...]
     checksummed: bool
     coordinate_problems: tuple[str, ...]
+    map_last_advanced: datetime | None
 
     def tiles(self, state: State) -> list[Tile]:
         return [check.tile for check in self.checks if check.state == state]
@@ -144,6 +149,8 @@ def verify_job(
 ) -> VerifyReport:
     """Check every tile of the job's store (a `recompute` fraction of them recomputed too)."""
     plan = plan_tiles(job.grid)
+    # Before reading anything: tiles landing during the verification are not covered by it.
+    advanced = last_advanced(job.store)
     chosen = set(random.Random(seed).sample(plan, round(recompute * len(plan))))
     if progress is not None:
         progress.start(len(plan), sum(tile.size for tile in plan))
@@ -154,9 +161,12 @@ def verify_job(
             if progress is not None:
                 progress.advance(checks[-1].points)
     else:
-        store = hashlib.sha256(str(job.store).encode()).hexdigest()[:12]
-        keys = [f"dpfractal-verify-{store}-{tile.row}-{tile.col}" for tile in plan]
+        store = hashlib.sha256(f"{job.store}:{job.result_hash()}".encode()).hexdigest()[:12]
         flags = [tile in chosen for tile in plan]
+        keys = [
+            f"dpfractal-verify-{store}-{tile.row}-{tile.col}-{'r' if flag else 'c'}"
+            for tile, flag in zip(plan, flags, strict=True)
+        ]
         check = functools.partial(check_tile, job)
         futures = client.map(check, plan, flags, key=keys, pure=False)
         try:
@@ -164,7 +174,7 @@ def verify_job(
                 try:
                     checks.append(future.result())
                 except Exception as exc:
-                    raise TaskFailed(f"task {future.key} failed: {exc}") from exc
+                    raise RunFailed(f"verify task {future.key} failed: {exc}") from exc
                 future.release()
                 if progress is not None:
                     progress.advance(checks[-1].points)
@@ -175,12 +185,13 @@ def verify_job(
         checks=tuple(sorted(checks, key=lambda check: check.tile)),
         checksummed=_checksummed(job),
         coordinate_problems=_coordinate_problems(job),
+        map_last_advanced=advanced,
     )
 
 
 def record_verification(job: Job, report: VerifyReport) -> None:
-    """Keep the outcome in the store, for `dpfractal status`."""
-    advanced = last_advanced(job.store)
+    """Keep the outcome in the store, for `dpfractal status` (call with the store's lock held)."""
+    advanced = report.map_last_advanced
     write_record(
         job.store,
         "verified",
@@ -196,20 +207,38 @@ def record_verification(job: Job, report: VerifyReport) -> None:
     )
 
 
+def mark_pending(job: Job, report: VerifyReport) -> list[Tile]:
+    """Mark the damaged tiles of a report pending and rewrite damaged coordinates.
+
+    Call with the store's lock held. Refused while a job submitted to a cluster still has tasks
+    there: they write without the lock and could land in a tile as it is cleared.
+    """
+    submitted = read_record(job.store, "submitted")
+    if submitted is not None and isinstance(submitted.get("key_prefix"), str):
+        left = tasks_on_scheduler(str(submitted.get("scheduler")), submitted["key_prefix"])
+        if left:
+            raise StoreError(
+                f"{job.store}: a job submitted to {submitted.get('scheduler')} still has {left} "
+                "tasks there; repair it once they are done"
+            )
+    tiles = [check.tile for check in report.damaged]
+    clear_tiles(job.store, tiles, store_arrays(job))
+    if report.coordinate_problems:
+        root = open_store(job.store).zarr_root()
+        for name, values in axis_centres(job.grid).items():
+            zarr.open_array(root, path=name, mode="r+")[:] = values
+    return tiles
+
+
 def repair_tiles(
     job: Job,
-    tiles: Sequence[Tile],
+    report: VerifyReport,
     client: Client | None = None,
     progress: ProgressReporter | None = None,
-    rewrite_coordinates: bool = False,
 ) -> list[TaskStats]:
-    """Mark exactly these tiles pending and compute them again (holding the store's lock)."""
+    """Compute exactly the damaged tiles of a report again (holding the store's lock)."""
     with lock_store(job.store):
-        clear_tiles(job.store, tiles, store_arrays(job))
-        if rewrite_coordinates:
-            root = open_store(job.store).zarr_root()
-            for name, values in axis_centres(job.grid).items():
-                zarr.open_array(root, path=name, mode="r+")[:] = values
+        tiles = mark_pending(job, report)
         tasks = plan_tasks(job.grid, tiles, skip_mask(job, job_metrics(job)))
         if progress is not None:
             progress.start(len(tasks), sum(task.points for task in tasks))

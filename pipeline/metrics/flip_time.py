@@ -60,7 +60,9 @@ def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDAr
     # Cell by cell, what a finished tile must satisfy: a status code for every cell, a finite
     # flip time in [0, t_max] exactly where it flipped, inf exactly where it did not, and the
     # island exactly where the energy says.
-    flip_time = np.asarray(values["flip_time"], dtype=np.float64).ravel()
+    # In the stored precision: a flip just before t_max may round up to float32(t_max).
+    flip_time = np.asarray(values["flip_time"]).ravel()
+    t_max = flip_time.dtype.type(job.flip.t_max)
     status = np.asarray(values[DONE_ARRAY]).ravel()
     missing = np.isnan(flip_time)
     rules = {
@@ -68,7 +70,7 @@ def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDAr
         "finished cells holding no data (NaN: a lost chunk?)": missing,
         "flipped cells without a flip time in [0, t_max]": (status == STATUS_FLIPPED)
         & ~missing
-        & ~((flip_time >= 0) & (flip_time <= job.flip.t_max)),
+        & ~((flip_time >= 0) & (flip_time <= t_max)),
         "cells marked 'no flip' whose flip time is not inf": np.isin(
             status, (STATUS_NO_FLIP, STATUS_CANNOT_FLIP)
         )

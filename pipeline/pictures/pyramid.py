@@ -23,7 +23,8 @@ from pipeline.pictures.colours import FLIPPED, NO_FLIP, PENDING
 from pipeline.pictures.geometry import Frame
 from pipeline.pictures.maps import MapInfo, open_map, read_map_info
 from pipeline.pictures.raster import aggregate_map
-from pipeline.store import StoreLocation, last_advanced, open_store
+from pipeline.store import StoreBackend, StoreLocation, last_advanced, lock_store, open_store
+from pipeline.store.layout import CHUNK_CODECS
 
 __all__ = ["TILE_PX", "open_levels", "plan_levels", "write_pyramid"]
 
@@ -76,9 +77,17 @@ def write_pyramid(
 ) -> int:
     """Write levels 1, 2, ... into the store and the multiscales metadata; returns the count.
 
+    Holds the store's lock (it rewrites the root attributes), and checksums every chunk as the
+    map's own arrays are.
+
     Levels halve until one `tile` (cells) holds the whole level.
     """
     store = open_store(location)
+    with lock_store(store):
+        return _write_levels(store, tile, progress)
+
+
+def _write_levels(store: StoreBackend, tile: int, progress: Callable[[int], None] | None) -> int:
     root = open_map(store)
     # When the map last changed: a render ignores a pyramid older than its map.
     advanced = last_advanced(store)
@@ -88,8 +97,14 @@ def write_pyramid(
     for level, shape in enumerate(shapes, start=1):
         level_ds = _level_dataset(root, info, shape)
         chunks = {"theta2": min(TILE_PX, shape[0]), "theta1": min(TILE_PX, shape[1])}
+        encoding = {name: {"compressors": CHUNK_CODECS} for name in level_ds.variables}
         level_ds.chunk(chunks).to_zarr(
-            store.zarr_root(), group=str(level), mode="w", zarr_format=3, consolidated=False
+            store.zarr_root(),
+            group=str(level),
+            mode="w",
+            zarr_format=3,
+            consolidated=False,
+            encoding=encoding,
         )
         datasets.append({"path": str(level), "level": level, "shape": list(shape)})
         log.info("pyramid level %d: %d x %d cells", level, shape[1], shape[0])

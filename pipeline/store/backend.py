@@ -3,7 +3,7 @@
 Everything the pipeline does to a store beyond zarr's own reads and writes goes through a
 backend: its zarr root, raw metadata reads, listing and clearing its top level, when a prefix
 was last written (for `status` and the pyramid), and the one-driver lock. A new kind of storage
-(object stores) is a new backend; nothing above this module joins paths.
+(object stores) is a new backend; no module of the store joins paths but this one.
 """
 
 from __future__ import annotations

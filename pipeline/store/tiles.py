@@ -73,7 +73,9 @@ def read_tile(
     root = open_store(location).zarr_root(read_only=True)
     values: dict[str, npt.NDArray] = {}
     errors: dict[str, str] = {}
-    for spec in arrays:
+    # The done marker first: a writer puts it last, so whatever the marker says is done has
+    # its data in place by the time the other arrays are read.
+    for spec in sorted(arrays, key=lambda spec: spec.name != DONE_ARRAY):
         try:
             array = zarr.open_array(root, path=spec.name, mode="r")
             values[spec.name] = np.asarray(array[tile.rows, tile.cols])
