@@ -20,7 +20,10 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    StrictBool,
+    StrictFloat,
     StrictInt,
+    StrictStr,
     ValidationError,
     field_validator,
     model_validator,
@@ -30,6 +33,7 @@ import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
 from pipeline.config_file import read_config_file
 from pipeline.errors import ConfigError
+from pipeline.locations import Location, parse_location, public_options
 
 __all__ = [
     "AngleRange",
@@ -41,7 +45,6 @@ __all__ = [
     "Job",
     "Physics",
     "Zoom",
-    "differing_fields",
     "load_job",
 ]
 
@@ -150,15 +153,26 @@ class Integrator(_Model):
 
 
 class Cluster(_Model):
-    """Where the job runs: a LocalCluster of `workers` processes or a running `scheduler`."""
+    """Where the job runs: a LocalCluster of `workers` processes, a running `scheduler` at an
+    address, or the one a `scheduler_file` names (dask-jobqueue, dask-mpi, `dask scheduler
+    --scheduler-file`).
+    """
 
     workers: Annotated[StrictInt, Field(ge=0)] | None = None
     scheduler: Annotated[str, Field(min_length=1)] | None = None
+    scheduler_file: Path | None = None
 
     @model_validator(mode="after")
     def _one_of(self) -> Cluster:
-        if self.workers is not None and self.scheduler is not None:
-            raise ValueError("give either workers or scheduler, not both")
+        given = [
+            name
+            for name in ("workers", "scheduler", "scheduler_file")
+            if getattr(self, name) is not None
+        ]
+        if len(given) > 1:
+            raise ValueError(
+                f"give one of workers, scheduler or scheduler_file, not {' and '.join(given)}"
+            )
         return self
 
 
@@ -169,16 +183,39 @@ class Zoom(_Model):
     theta2: AngleRange
 
 
+StoreOption = StrictStr | StrictBool | StrictInt | StrictFloat
+
+
 class Job(_Model):
-    """One map to compute; `store` is an absolute path once loaded through `load_job`."""
+    """One map to compute.
+
+    `store` is an absolute Path for a local store, or an object-store URL (`s3://bucket/path`);
+    `store_options` say how to reach it (endpoint, region, credentials, ...; obstore's keys),
+    besides the service's usual environment variables. Credentials among them are never saved
+    with the job (`saved_config`).
+    """
 
     physics: Physics
     flip: Flip
     grid: Grid
     integrator: Integrator = Integrator()
-    store: Path
+    store: Path | str
+    store_options: dict[str, StoreOption] = {}
     cluster: Cluster = Cluster(workers=2)
     zooms: dict[str, Zoom] = {}
+
+    @field_validator("store", mode="before")
+    @classmethod
+    def _location(cls, value: Any) -> Location:
+        if isinstance(value, str | Path):
+            return parse_location(value)
+        raise ValueError("must be a path or a URL")
+
+    def saved_config(self) -> dict[str, Any]:
+        """The job as JSON-ready data to keep in its store: without any credential."""
+        config = self.model_dump(mode="json")
+        config["store_options"] = public_options(self.store_options)
+        return config
 
     def result_spec(self) -> dict[str, Any]:
         """The settings that determine the result, as plain JSON-ready data."""
@@ -217,19 +254,6 @@ class Job(_Model):
         return {"physics": self.physics.pendulum(), "pendulum": self.flip.pendulum}
 
 
-def differing_fields(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str = "") -> list[str]:
-    """Dotted paths where two nested result specs differ, e.g. ['flip.t_max']."""
-    fields = []
-    for key in sorted(set(old) | set(new)):
-        path = f"{prefix}{key}"
-        a, b = old.get(key), new.get(key)
-        if isinstance(a, Mapping) and isinstance(b, Mapping):
-            fields += differing_fields(a, b, prefix=f"{path}.")
-        elif a != b:
-            fields.append(path)
-    return fields
-
-
 def _format_error(error: ValidationError) -> str:
     lines = []
     for item in error.errors():
@@ -261,12 +285,13 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
     if not isinstance(data, Mapping):
         raise ConfigError("config: must be a mapping of sections (physics, flip, grid, ...)")
     data = dict(data)
-    if isinstance(data.get("store"), Path) or (
-        isinstance(data.get("store"), str) and data["store"].strip()
-    ):
-        data["store"] = (folder / data["store"]).resolve()
+    if isinstance(data.get("store"), str | Path):
+        try:
+            data["store"] = parse_location(data["store"], folder)
+        except ValueError as exc:
+            raise ConfigError(f"store: {exc}") from None
     elif "store" in data:
-        raise ConfigError("store: must be a non-empty path string")
+        raise ConfigError("store: must be a non-empty path or URL")
     try:
         return Job.model_validate(data)
     except ValidationError as exc:

@@ -19,12 +19,13 @@ KERNEL_IMPORTS = {"numpy", "numba", "math", "dataclasses"}
 
 # The wings of pipeline/, and the wings each may import besides itself and kernels: imports run
 # cli -> compute / pictures / experiments -> store -> metrics -> tiling -> config -> kernels.
-CORE = {"errors", "angles", "config_file", "config"}
+CORE = {"errors", "angles", "locations", "config_file", "config"}
 WINGS: dict[str, set[str]] = {
     "errors": set(),
     "angles": set(),
+    "locations": set(),
     "config_file": {"errors"},
-    "config": {"errors", "angles", "config_file"},
+    "config": {"errors", "angles", "locations", "config_file"},
     "tiling": CORE,
     "metrics": CORE | {"tiling"},
     "store": CORE | {"tiling", "metrics"},

@@ -64,29 +64,36 @@ def test_saved_job_follows_a_moved_store(job, tmp_path: Path) -> None:
     assert saved_job(moved) == job.model_copy(update={"store": moved})
 
 
-def test_tile_done_only_when_status_complete(job) -> None:
+def test_a_tile_is_done_when_its_status_chunk_is_written(job) -> None:
     create_store(job, "k-1")
     plan = plan_tiles(job.grid)
     tile, other = plan[0], plan[5]
     mirror = mirror_of(tile, job.grid)
     flip = np.arange(64, dtype=np.float64).reshape(8, 8)
     _write(job, tile, flip, np.ones((8, 8), np.uint8), mirror=mirror)
-    status = np.ones((8, 8), np.uint8)
-    status[3, 4] = 0  # a tile with a pending cell is not done
-    _write(job, other, flip, status)
     assert done_tiles(job.store, plan) == sorted([tile, mirror])
     group = zarr.open_group(job.store, mode="r")
     assert (group["flip_time"][mirror.rows, mirror.cols] == flip[::-1, ::-1]).all()
+    # Data without its status (a writer stopped between the two) is not done.
+    values = {"flip_time": flip}
+    write_tile(job.store, other, values, [s for s in store_arrays(job) if s.name == "flip_time"])
+    assert done_tiles(job.store, plan) == sorted([tile, mirror])
 
 
-def test_corrupt_status_chunk_is_pending(job) -> None:
+def test_done_tiles_come_from_one_listing_and_damage_is_for_verify(job) -> None:
+    # A status chunk damaged after it was written still lists as done (nothing is read per
+    # tile, so status and planning stay fast on 30,000 tiles); verify reads it and says so.
+    from pipeline.compute import check_tile
+
     create_store(job, "k-1")
     plan = plan_tiles(job.grid)
     for tile in plan[:2]:
-        _write(job, tile, np.zeros(tile.shape), np.ones(tile.shape, np.uint8))
+        _write(job, tile, np.full(tile.shape, 0.5), np.ones(tile.shape, np.uint8))
     chunk = job.store / "status" / "c" / "0" / "1"
-    chunk.write_bytes(chunk.read_bytes()[:5])  # a torn write, should the rename ever fail us
-    assert done_tiles(job.store, plan) == [plan[0]]
+    chunk.write_bytes(chunk.read_bytes()[:5])
+    assert done_tiles(job.store, plan) == plan[:2]
+    assert check_tile(job, plan[1]).state == "damaged"
+    assert "status cannot be read" in check_tile(job, plan[1]).problems[0]
 
 
 def test_reader_sees_later_tiles(job) -> None:

@@ -10,7 +10,7 @@ import typer
 from distributed import Client
 
 import kernels
-from pipeline.cli.options import SchedulerOpt, WorkersOpt
+from pipeline.cli.options import SchedulerOpt, WorkersOpt, store_option
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import print_report, report, say_cluster_started
 from pipeline.compute import (
@@ -24,10 +24,12 @@ from pipeline.compute import (
 )
 from pipeline.config import Cluster, Job, load_job
 from pipeline.errors import Interrupted
+from pipeline.locations import location_name
 from pipeline.store import (
     check_store,
     done_tiles,
     is_locked,
+    job_store,
     last_advanced,
     lock_store,
     read_record,
@@ -62,11 +64,11 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
         for job in jobs:
             note = lost_symmetry(job.grid)
             if note is not None:
-                console.print(f"note: {job.store.name}: {note}")
+                console.print(f"note: {location_name(job.store)}: {note}")
             try:
                 if repair and not fresh[job.store]:  # a store to create has nothing to repair
                     _mark_damage_pending(job, client)
-                with JobProgress(job.store.name, console=console) as progress:
+                with JobProgress(location_name(job.store), console=console) as progress:
                     summaries.append(run_job(job, client, progress))
             except Interrupted as exc:
                 exc.store = str(job.store)
@@ -79,17 +81,18 @@ def _mark_damage_pending(job: Job, client: Client | None) -> None:
     # Verify, then mark the damaged tiles pending so that the run computes them with the rest.
     # The lock is let go between this and the run (which takes it again): a driver starting in
     # between would compute the same tiles, to the same bytes.
-    with JobProgress(f"verify {job.store.name}", console=console) as progress:
+    with JobProgress(f"verify {location_name(job.store)}", console=console) as progress:
         found = verify_job(job, client, progress)
     print_report(found, job.store)
-    with lock_store(job.store):
+    with lock_store(job_store(job)):
         mark_pending(job, found)
 
 
 def run(
     configs: Annotated[list[Path], typer.Argument(help="Job config YAML files, run in turn.")],
     store: Annotated[
-        Path | None, typer.Option("--store", help="Store path, instead of the config's.")
+        str | None,
+        typer.Option("--store", help="Store path or URL, instead of the config's."),
     ] = None,
     scheduler: SchedulerOpt = None,
     workers: WorkersOpt = None,
@@ -102,12 +105,12 @@ def run(
     if store is not None:
         if len(jobs) != 1:
             raise typer.BadParameter("--store takes exactly one CONFIG", param_hint="--store")
-        jobs = [jobs[0].model_copy(update={"store": store.resolve()})]
+        jobs = [jobs[0].model_copy(update={"store": store_option(store)})]
     run_jobs(jobs, cluster_settings(jobs[0], scheduler, workers))
 
 
 def resume(
-    store: Annotated[Path, typer.Argument(help="A store made by `dpfractal run`.")],
+    store: Annotated[str, typer.Argument(help="A store made by `dpfractal run` (path or URL).")],
     scheduler: SchedulerOpt = None,
     workers: WorkersOpt = None,
     repair: Annotated[
@@ -121,19 +124,19 @@ def resume(
 
 
 def status(
-    store: Annotated[Path, typer.Argument(help="A store made by `dpfractal run`.")],
+    store: Annotated[str, typer.Argument(help="A store made by `dpfractal run` (path or URL).")],
 ) -> None:
     """Show tiles and points done, whether a driver is running, and when it last advanced."""
     job = saved_job(store)
     plan = plan_tiles(job.grid)
-    done = done_tiles(job.store, plan)
+    done = done_tiles(job_store(job), plan)
     n_rows, n_cols = job.grid.shape
     points_total, points_done = n_rows * n_cols, sum(tile.size for tile in done)
-    advanced = last_advanced(job.store)
+    advanced = last_advanced(job_store(job))
     ago = None if advanced is None else (datetime.now().astimezone() - advanced).total_seconds()
     if len(done) == len(plan):
         state = "complete"
-    elif is_locked(job.store):
+    elif is_locked(job_store(job)):
         state = "running (a driver holds the store)"
     else:
         state = _without_driver(job)
@@ -155,7 +158,7 @@ def status(
 def _without_driver(job: Job) -> str:
     # No driver: a job submitted to a cluster may still be running there; ask its scheduler.
     resume = f"`dpfractal resume {job.store}` continues it"
-    submitted = read_record(job.store, "submitted")
+    submitted = read_record(job_store(job), "submitted")
     if submitted is None or not all(
         isinstance(submitted.get(key), str) for key in ("scheduler", "key_prefix")
     ):
@@ -170,7 +173,7 @@ def _without_driver(job: Job) -> str:
 
 
 def _verified(job: Job, advanced: datetime | None) -> str:
-    record = read_record(job.store, "verified")
+    record = read_record(job_store(job), "verified")
     if record is None:
         return f"never (`dpfractal verify {job.store}` reads and checks every chunk)"
     at = record.get("at", "?")
@@ -189,13 +192,14 @@ def submit(
         str, typer.Option("--scheduler", help="Address of a running dask scheduler.")
     ],
     store: Annotated[
-        Path | None, typer.Option("--store", help="Store path, instead of the config's.")
+        str | None,
+        typer.Option("--store", help="Store path or URL, instead of the config's."),
     ] = None,
 ) -> None:
     """Hand a job to a running cluster and return; `dpfractal status` follows it."""
     job = load_job(config)
     if store is not None:
-        job = job.model_copy(update={"store": store.resolve()})
+        job = job.model_copy(update={"store": store_option(store)})
     with cluster_client(Cluster(scheduler=scheduler)) as client:
         assert client is not None  # a scheduler address always gives a client
         count = submit_job(job, client, scheduler)

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from pipeline.errors import UserError
+from pipeline.locations import Location, parse_location
 
 __all__ = [
     "CmapOpt",
@@ -19,11 +20,20 @@ __all__ = [
     "SpanOpt",
     "StoreArg",
     "WorkersOpt",
+    "store_option",
 ]
 
 
 class CommandError(UserError):
     """A bad option or argument: one line, exit status 2."""
+
+
+def store_option(text: str, option: str = "--store") -> Location:
+    """A --store value as a location (an absolute Path, or an object-store URL)."""
+    try:
+        return parse_location(text)
+    except ValueError as exc:
+        raise CommandError(f"{option}: {exc}") from None
 
 
 SchedulerOpt = Annotated[
@@ -38,7 +48,9 @@ WorkersOpt = Annotated[
         help="Worker processes of a local cluster; 0 computes in this process, without dask.",
     ),
 ]
-StoreArg = Annotated[Path, typer.Argument(help="A dpfractal zarr store (a folder).")]
+StoreArg = Annotated[
+    str, typer.Argument(help="A dpfractal store: a folder, or an s3:// (gs://, az://) URL.")
+]
 OutOpt = Annotated[
     Path | None,
     typer.Option("--out", "-o", help="Folder for the images (default: renders/ beside the store)."),

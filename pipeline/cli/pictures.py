@@ -21,8 +21,10 @@ from pipeline.cli.options import (
     SchemeOpt,
     SpanOpt,
     StoreArg,
+    store_option,
 )
 from pipeline.cli.progress import console, step_bar
+from pipeline.locations import Location, location_name
 from pipeline.store import damaged_reads
 
 # datashader, xarray, dask.array and matplotlib cost seconds to import: they are imported inside
@@ -48,7 +50,7 @@ def reads_store(command: Callable[..., None]) -> Callable[..., None]:
     """A picture command whose undecodable chunks are StoreDamaged (exit 3), naming its store."""
 
     @functools.wraps(command)
-    def run(store: Path, *args: Any, **kwargs: Any) -> None:
+    def run(store: str, *args: Any, **kwargs: Any) -> None:
         with damaged_reads(str(store)):
             command(store, *args, **kwargs)
 
@@ -82,12 +84,20 @@ def window_from_options(theta1: tuple[str, str], theta2: tuple[str, str]) -> Win
     return Window((angles[0], angles[1]), (angles[2], angles[3]))
 
 
-def default_out(store: Path, out: Path | None) -> Path:
-    """--out, else renders/ beside the store."""
-    return out if out is not None else store.resolve().parent / "renders"
+def default_out(store: Location | str, out: Path | None) -> Path:
+    """--out, else renders/ beside a local store (in the current folder for an object store)."""
+    if out is not None:
+        return out
+    location = store_option(str(store), "STORE")
+    return location.parent / "renders" if isinstance(location, Path) else Path("renders")
 
 
-def open_store_map(store: Path) -> tuple[list[xr.Dataset], MapInfo]:
+def stem(store: Location | str) -> str:
+    """The store's name without `.zarr`: the stem of its image names."""
+    return location_name(store_option(str(store), "STORE")).removesuffix(".zarr")
+
+
+def open_store_map(store: Location | str) -> tuple[list[xr.Dataset], MapInfo]:
     """The store's pyramid levels (level 0 first) and what its job says."""
     from pipeline.pictures import open_levels, read_map_info
 
@@ -133,7 +143,7 @@ def render(
 
 
 def write_renders(
-    store: Path,
+    store: Location | str,
     levels: list[xr.Dataset],
     info: MapInfo,
     scale: ColourScale,
@@ -166,18 +176,18 @@ def write_renders(
         frames.append(Frame(window, *fit_size(shape, None)))
     frames = list(dict.fromkeys(frames))  # sizes that round alike are made once
     folder = default_out(store, out)
-    stem = Path(store).resolve().name.removesuffix(".zarr")
+    base = stem(store)
     tag = f"-{label}" if label else ""
     levels = preload(levels, frames)
     with step_bar() as progress:
         task = progress.add_task("rendering", total=len(frames))
         for frame in frames:
             picture = render_frame(levels, frame, info, scale, island=island)
-            name = f"{stem}{tag}-{scale.scheme}-{frame.width}x{frame.height}.png"
+            name = f"{base}{tag}-{scale.scheme}-{frame.width}x{frame.height}.png"
             path = write_png(picture.rgba, folder / name)
             progress.advance(task)
             console.print(f"wrote {path}  ({picture.pending_pixels:.1%} of pixels not computed)")
-    legend = write_legend(scale, info.t_max, folder / f"{stem}-legend-{scale.scheme}.png")
+    legend = write_legend(scale, info.t_max, folder / f"{base}-legend-{scale.scheme}.png")
     console.print(f"wrote {legend}")
     # Level 0 is in memory when a frame needed it: this reads nothing more then.
     pending = float(window_cells(levels[0], window)["flip_time"].isnull().mean())
@@ -274,10 +284,9 @@ def evolution(
     classes, u = aggregate_map(choose_level(levels, frame)["flip_time"], frame, scale)
     horizons = [info.t_max * (k + 1) / frames for k in range(frames)]
     images = [image[::-1] for image in evolution_frames(classes, u, scale, horizons)]
-    stem = Path(store).resolve().name.removesuffix(".zarr")
     path = write_gif(
         images,
-        default_out(store, out) / f"{stem}-evolution-{scheme}.gif",
+        default_out(store, out) / f"{stem(store)}-evolution-{scheme}.gif",
         captions=[f"flipped by t = {t:.3g} s" for t in horizons],
     )
     console.print(f"wrote {path} ({frames} frames up to t_max = {info.t_max:g} s)")

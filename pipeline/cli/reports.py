@@ -35,7 +35,7 @@ def report(job: Job, summary: RunSummary) -> None:
     )
 
 
-def print_report(report: VerifyReport, location: Path) -> None:
+def print_report(report: VerifyReport, location: Path | str) -> None:
     """What a verification found, one line per damaged tile."""
     sums = "chunks checksummed (CRC-32C, checked on every read)"
     if not report.checksummed:

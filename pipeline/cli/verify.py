@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -21,7 +20,8 @@ from pipeline.compute import (
 )
 from pipeline.config import Cluster, Job
 from pipeline.errors import StoreDamaged
-from pipeline.store import StoreLocked, check_store, lock_store, saved_job
+from pipeline.locations import location_name
+from pipeline.store import StoreLocked, check_store, job_store, lock_store, saved_job
 
 __all__ = ["COMMANDS", "verify"]
 
@@ -32,14 +32,14 @@ LOCAL_CELLS = 1 << 24
 
 def _record(job: Job, report: VerifyReport) -> None:
     try:
-        with lock_store(job.store):
+        with lock_store(job_store(job)):
             record_verification(job, report)
     except StoreLocked:
         console.print("note: a driver holds the store, so this verification is not recorded")
 
 
 def verify(
-    store: Annotated[Path, typer.Argument(help="A store made by `dpfractal run`.")],
+    store: Annotated[str, typer.Argument(help="A store made by `dpfractal run` (path or URL).")],
     recompute: Annotated[
         float,
         typer.Option(help="Also recompute this fraction of the tiles and compare bit for bit."),
@@ -71,14 +71,14 @@ def verify(
     else:
         cluster = cluster_settings(job, scheduler, workers)
     with cluster_client(cluster, started=say_cluster_started) as client:
-        with JobProgress(f"verify {job.store.name}", console=console) as progress:
+        with JobProgress(f"verify {location_name(job.store)}", console=console) as progress:
             report = verify_job(job, client, progress, recompute, seed)
         print_report(report, job.store)
         broken = [check.tile for check in report.damaged]
         if repair and (broken or report.coordinate_problems):
-            with JobProgress(f"repair {job.store.name}", console=console) as progress:
+            with JobProgress(f"repair {location_name(job.store)}", console=console) as progress:
                 repair_tiles(job, report, client, progress)
-            with JobProgress(f"verify {job.store.name}", console=console) as progress:
+            with JobProgress(f"verify {location_name(job.store)}", console=console) as progress:
                 report = verify_job(job, client, progress)
             console.print(f"repaired {len(broken)} tiles; verified again:")
             print_report(report, job.store)

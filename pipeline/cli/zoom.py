@@ -18,6 +18,7 @@ from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import say_cluster_started
 from pipeline.compute import RunSummary, cluster_client, run_job
 from pipeline.config import Cluster, Job, load_job
+from pipeline.locations import location_name, sibling
 from pipeline.store import saved_job
 
 __all__ = ["COMMANDS", "zoom"]
@@ -75,8 +76,8 @@ def _zoom_job(job: Job, name: str, resolution: int) -> Job:
         "resolution": [resolution, rows],
         "tile": [min(resolution, 256), min(rows, 256)],
     }
-    stem = job.store.name.removesuffix(".zarr")
-    config["store"] = str(job.store.parent / f"{stem}-{name}-{resolution}.zarr")
+    stem = location_name(job.store).removesuffix(".zarr")
+    config["store"] = str(sibling(job.store, f"{stem}-{name}-{resolution}.zarr"))
     config["zooms"] = {}
     return load_job(config)
 
@@ -94,7 +95,7 @@ def _run_zoom(job: Job, workers: int | None) -> RunSummary:
         cluster = Cluster(workers=job.cluster.workers or 0)
     with (
         cluster_client(cluster, started=say_cluster_started) as client,
-        JobProgress(job.store.name, console=console) as progress,
+        JobProgress(location_name(job.store), console=console) as progress,
     ):
         return run_job(job, client=client, progress=progress)
 

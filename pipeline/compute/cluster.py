@@ -117,19 +117,23 @@ def cluster_client(
 
     `started(workers, seconds)` hears when a LocalCluster is up. Raises ClusterUnreachable.
     """
-    if cluster.scheduler is None and cluster.workers == 0:
+    if cluster.scheduler is None and cluster.scheduler_file is None and cluster.workers == 0:
         yield None
         return
     from distributed import Client
 
     with quiet_dask():
-        if cluster.scheduler is not None:
+        if cluster.scheduler is not None or cluster.scheduler_file is not None:
+            where = cluster.scheduler or f"the address in {cluster.scheduler_file}"
             try:
-                client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
+                if cluster.scheduler is not None:
+                    client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)
+                else:
+                    client = Client(
+                        scheduler_file=str(cluster.scheduler_file), timeout=CONNECT_TIMEOUT_S
+                    )
             except (OSError, TimeoutError, ValueError) as exc:  # ValueError: a malformed address
-                raise ClusterUnreachable(
-                    f"cannot reach the scheduler at {cluster.scheduler} ({exc})"
-                ) from None
+                raise ClusterUnreachable(f"cannot reach the scheduler at {where} ({exc})") from None
             with client:
                 yield client
             return

@@ -20,7 +20,7 @@ import kernels
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
 from pipeline.config import Job
 from pipeline.metrics import job_metrics, skip_mask
-from pipeline.store import done_tiles, lock_store, prepare_store, write_record
+from pipeline.store import done_tiles, job_store, lock_store, prepare_store, write_record
 from pipeline.tiling import TileTask, lost_symmetry, pending_tiles, plan_tasks, plan_tiles
 
 __all__ = [
@@ -122,7 +122,7 @@ def run_tasks(
 def plan_job(job: Job) -> tuple[int, int, list[TileTask]]:
     """(tiles in the map, tiles already done, tasks for the rest), from the store on disk."""
     plan = plan_tiles(job.grid)
-    done = done_tiles(job.store, plan)
+    done = done_tiles(job_store(job), plan)
     skip = skip_mask(job, job_metrics(job))
     return len(plan), len(done), plan_tasks(job.grid, pending_tiles(plan, done), skip)
 
@@ -137,7 +137,7 @@ def run_job(
     note = lost_symmetry(job.grid)
     if note is not None:
         logger.warning("%s: %s", job.store, note)
-    with lock_store(job.store):
+    with lock_store(job_store(job)):
         prepare_store(job, kernels.KERNEL_VERSION)
         tiles_total, tiles_before, tasks = plan_job(job)
         if progress is not None:
@@ -167,7 +167,7 @@ def submit_job(job: Job, client: Client, scheduler: str) -> int:
     The tasks write to the store themselves and run on after this client is gone; the store
     records the submission (`scheduler`: the address, for `dpfractal status` to ask).
     """
-    with lock_store(job.store):
+    with lock_store(job_store(job)):
         prepare_store(job, kernels.KERNEL_VERSION)
         _, _, tasks = plan_job(job)
         write_record(

@@ -15,7 +15,7 @@ import numpy.typing as npt
 from pipeline.config import Job
 from pipeline.errors import RunFailed
 from pipeline.metrics import Metric, job_metrics
-from pipeline.store import store_arrays, write_tile
+from pipeline.store import job_store, store_arrays, write_tile
 from pipeline.tiling import Tile, TileTask, tile_centres
 
 __all__ = ["PRELOAD", "TaskFailed", "TaskStats", "compute_task", "compute_tile"]
@@ -63,7 +63,7 @@ def compute_task(task: TileTask, job: Job) -> TaskStats:
     start = time.perf_counter()
     values = compute_tile(job, task.tile, job_metrics(job))
     kernel_s = time.perf_counter() - start
-    write_tile(job.store, task.tile, values, store_arrays(job), task.mirror)
+    write_tile(job_store(job), task.tile, values, store_arrays(job), task.mirror)
     return TaskStats(
         points=task.points,
         computed=task.tile.size,

@@ -27,6 +27,7 @@ from pipeline.metrics import DONE_ARRAY, job_metrics, skip_mask
 from pipeline.store import (
     StoreError,
     clear_tiles,
+    job_store,
     last_advanced,
     lock_store,
     open_store,
@@ -96,7 +97,7 @@ class VerifyReport:
 def check_tile(job: Job, tile: Tile, recompute: bool = False) -> TileCheck:
     """Read one tile of every array and check it (worker side); optionally recompute it."""
     specs = store_arrays(job)
-    values, errors = read_tile(job.store, tile, specs)
+    values, errors = read_tile(job_store(job), tile, specs)
     if errors:
         problems = tuple(f"{name} cannot be read ({error})" for name, error in errors.items())
         return TileCheck(tile, "damaged", problems)
@@ -121,7 +122,7 @@ def check_tile(job: Job, tile: Tile, recompute: bool = False) -> TileCheck:
 
 
 def _coordinate_problems(job: Job) -> tuple[str, ...]:
-    root = open_store(job.store).zarr_root(read_only=True)
+    root = open_store(job_store(job)).zarr_root(read_only=True)
     problems = []
     for name, expected in axis_centres(job.grid).items():
         try:
@@ -135,7 +136,7 @@ def _coordinate_problems(job: Job) -> tuple[str, ...]:
 
 
 def _checksummed(job: Job) -> bool:
-    root = open_store(job.store).zarr_root(read_only=True)
+    root = open_store(job_store(job)).zarr_root(read_only=True)
     names = [spec.name for spec in store_arrays(job)] + list(COORDINATES)
     return all(is_checksummed(zarr.open_array(root, path=name, mode="r")) for name in names)
 
@@ -150,7 +151,7 @@ def verify_job(
     """Check every tile of the job's store (a `recompute` fraction of them recomputed too)."""
     plan = plan_tiles(job.grid)
     # Before reading anything: tiles landing during the verification are not covered by it.
-    advanced = last_advanced(job.store)
+    advanced = last_advanced(job_store(job))
     chosen = set(random.Random(seed).sample(plan, round(recompute * len(plan))))
     if progress is not None:
         progress.start(len(plan), sum(tile.size for tile in plan))
@@ -213,7 +214,7 @@ def mark_pending(job: Job, report: VerifyReport) -> list[Tile]:
     Call with the store's lock held. Refused while a job submitted to a cluster still has tasks
     there: they write without the lock and could land in a tile as it is cleared.
     """
-    submitted = read_record(job.store, "submitted")
+    submitted = read_record(job_store(job), "submitted")
     if submitted is not None and isinstance(submitted.get("key_prefix"), str):
         left = tasks_on_scheduler(str(submitted.get("scheduler")), submitted["key_prefix"])
         if left:
@@ -222,9 +223,9 @@ def mark_pending(job: Job, report: VerifyReport) -> list[Tile]:
                 "tasks there; repair it once they are done"
             )
     tiles = [check.tile for check in report.damaged]
-    clear_tiles(job.store, tiles, store_arrays(job))
+    clear_tiles(job_store(job), tiles, store_arrays(job))
     if report.coordinate_problems:
-        root = open_store(job.store).zarr_root()
+        root = open_store(job_store(job)).zarr_root()
         for name, values in axis_centres(job.grid).items():
             zarr.open_array(root, path=name, mode="r+")[:] = values
     return tiles
@@ -237,7 +238,7 @@ def repair_tiles(
     progress: ProgressReporter | None = None,
 ) -> list[TaskStats]:
     """Compute exactly the damaged tiles of a report again (holding the store's lock)."""
-    with lock_store(job.store):
+    with lock_store(job_store(job)):
         tiles = mark_pending(job, report)
         tasks = plan_tasks(job.grid, tiles, skip_mask(job, job_metrics(job)))
         if progress is not None:

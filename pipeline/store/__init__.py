@@ -1,8 +1,15 @@
-"""One job's zarr store: where it lives (a `StoreBackend`), its layout, creating or resuming it
-for a job, and tile IO. Every function takes a backend or a location (a local path today).
+"""One job's zarr store: where it lives (a `StoreBackend`: a local folder, or object storage
+through obstore), its layout, creating or resuming it for a job, and tile IO. Every function
+takes a backend or a location; `job_store(job)` is a job's, with its store_options.
 """
 
-from pipeline.store.backend import LocalBackend, StoreBackend, StoreLocation, open_store
+from pipeline.store.backend import (
+    LocalBackend,
+    StoreBackend,
+    StoreLocation,
+    job_store,
+    open_store,
+)
 from pipeline.store.errors import StoreError, StoreLocked, StoreMismatch, damaged_reads
 from pipeline.store.layout import create_store, creation_steps, store_arrays
 from pipeline.store.prepare import (
@@ -32,6 +39,7 @@ __all__ = [
     "creation_steps",
     "done_tiles",
     "is_locked",
+    "job_store",
     "last_advanced",
     "lock_store",
     "open_store",

@@ -13,18 +13,20 @@ import fcntl
 import os
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 from zarr.abc.store import Store
 from zarr.storage import LocalStore
 
+from pipeline.config import Job
+from pipeline.locations import parse_location
 from pipeline.store.errors import StoreError, StoreLocked
 
-__all__ = ["LocalBackend", "StoreBackend", "StoreLocation", "open_store"]
+__all__ = ["LocalBackend", "StoreBackend", "StoreLocation", "job_store", "open_store"]
 
 _LOCK_POLL_S = 0.02
 
@@ -58,6 +60,10 @@ class StoreBackend(Protocol):
         """Names at the top level of the store."""
         ...
 
+    def keys(self, prefix: str) -> list[str]:
+        """Every object key under a prefix (e.g. "status/c"), from one listing."""
+        ...
+
     def clear(self) -> None:
         """Remove everything in the store, keeping the store itself (and its lock)."""
         ...
@@ -68,6 +74,10 @@ class StoreBackend(Protocol):
 
     def lock(self, wait_s: float) -> contextlib.AbstractContextManager[None]:
         """Hold the store's one-driver lock, waiting up to `wait_s` (s); else StoreLocked."""
+        ...
+
+    def locked(self) -> bool:
+        """Whether a driver holds the lock now."""
         ...
 
 
@@ -97,6 +107,14 @@ class LocalBackend:
 
     def entries(self) -> list[str]:
         return sorted(entry.name for entry in self.path.iterdir())
+
+    def keys(self, prefix: str) -> list[str]:
+        keys = []
+        for folder, _, files in os.walk(self.path / prefix):
+            relative = Path(folder).relative_to(self.path).as_posix()
+            # Leftovers of a killed writer are not objects.
+            keys += [f"{relative}/{name}" for name in files if not name.endswith(".partial")]
+        return keys
 
     def clear(self) -> None:
         # The folder itself stays: the driver's flock is on it.
@@ -142,12 +160,35 @@ class LocalBackend:
         finally:
             os.close(fd)
 
+    def locked(self) -> bool:
+        # Takes the flock for an instant if it is free.
+        try:
+            with self.lock(wait_s=0):
+                return False
+        except StoreLocked:
+            return True
+
 
 StoreLocation = StoreBackend | str | Path
 
 
-def open_store(location: StoreLocation) -> StoreBackend:
-    """The backend for a store location: a backend as it is, or a local path (made absolute)."""
+def open_store(location: StoreLocation, options: Mapping[str, Any] | None = None) -> StoreBackend:
+    """The backend for a location: a backend as it is, a local path (made absolute), or an
+    object-store URL reached with `options` (and the service's environment variables).
+    """
     if isinstance(location, StoreBackend):
         return location
-    return LocalBackend(Path(location).resolve())
+    try:
+        parsed = parse_location(location)
+    except ValueError as exc:
+        raise StoreError(str(exc)) from None
+    if isinstance(parsed, Path):
+        return LocalBackend(parsed)
+    from pipeline.store.objects import ObjectBackend  # obstore only where it is used
+
+    return ObjectBackend(parsed, tuple(sorted((options or {}).items())))
+
+
+def job_store(job: Job) -> StoreBackend:
+    """The backend of a job's store, with the job's store_options."""
+    return open_store(job.store, job.store_options)

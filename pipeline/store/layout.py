@@ -32,7 +32,7 @@ from zarr.codecs import Crc32cCodec, ZstdCodec
 
 from pipeline.config import Job
 from pipeline.metrics import STATUS_MEANINGS, ArraySpec, job_metrics, write_order
-from pipeline.store.backend import StoreBackend, open_store
+from pipeline.store.backend import StoreBackend, job_store
 from pipeline.store.errors import StoreError
 from pipeline.tiling import axis_centres
 
@@ -75,7 +75,7 @@ def units(job: Job) -> dict[str, str]:
 def _attributes(job: Job, kernel_version: str) -> dict[str, Any]:
     return {
         "title": "double pendulum flip-time map",
-        "config": job.model_dump(mode="json"),
+        "config": job.saved_config(),  # without credentials
         "result_spec": job.result_spec(),
         "result_hash": job.result_hash(),
         "kernel_version": kernel_version,
@@ -92,7 +92,7 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
     A driver killed between two steps leaves a store without the marker, which `prepare_store`
     creates again.
     """
-    store = open_store(job.store)
+    store = job_store(job)
     n_rows, n_cols = job.grid.shape
 
     def create_root() -> None:
@@ -100,7 +100,7 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
         # from which `dpfractal resume` creates an interrupted store again.
         attributes = {
             "dpfractal_store_format": FORMAT_VERSION,
-            "config": job.model_dump(mode="json"),
+            "config": job.saved_config(),
         }
         zarr.create_group(store=store.zarr_root(), attributes=attributes)
 

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import contextlib
 import logging
+from collections.abc import Mapping
 from typing import Any
 
 import zarr
 
-from pipeline.config import Job, differing_fields, load_job
+from pipeline.config import Job, load_job
 from pipeline.metrics import DONE_ARRAY
-from pipeline.store.backend import StoreLocation, open_store
-from pipeline.store.errors import StoreError, StoreLocked, StoreMismatch
+from pipeline.store.backend import StoreLocation, job_store, open_store
+from pipeline.store.errors import StoreError, StoreMismatch
 from pipeline.store.layout import (
     CREATED_MARKER,
     check_arrays,
@@ -46,11 +47,7 @@ def lock_store(
 
 def is_locked(location: StoreLocation) -> bool:
     """Whether a driver holds the store's lock now (takes it for an instant if not)."""
-    try:
-        with lock_store(location, wait_s=0):
-            return False
-    except StoreLocked:
-        return True
+    return open_store(location).locked()
 
 
 def saved_job(location: StoreLocation, interrupted: bool = False) -> Job:
@@ -85,7 +82,7 @@ def saved_job(location: StoreLocation, interrupted: bool = False) -> Job:
 
 def store_differences(job: Job, kernel_version: str) -> list[str]:
     """What would make `job` write different bytes than the job that made its store."""
-    store = open_store(job.store)
+    store = job_store(job)
     attributes = read_attributes(store)
     saved = attributes.get("result_spec", {})
     new = job.result_spec()
@@ -107,6 +104,19 @@ def store_differences(job: Job, kernel_version: str) -> list[str]:
     return lines
 
 
+def differing_fields(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Dotted paths where two nested result specs differ, e.g. ['flip.t_max']."""
+    fields = []
+    for key in sorted(set(old) | set(new)):
+        path = f"{prefix}{key}"
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, Mapping) and isinstance(b, Mapping):
+            fields += differing_fields(a, b, prefix=f"{path}.")
+        elif a != b:
+            fields.append(path)
+    return fields
+
+
 def _lookup(spec: dict[str, Any], dotted: str) -> Any:
     value: Any = spec
     for key in dotted.split("."):
@@ -120,7 +130,7 @@ def check_store(job: Job, kernel_version: str) -> bool:
     Raises StoreMismatch for a store of another job, StoreError for anything else that is not
     a store of this job (a file, a foreign folder, a damaged store).
     """
-    store = open_store(job.store)
+    store = job_store(job)
     store.check_location()
     if store.read("zarr.json") is not None:
         attributes = read_attributes(store)
@@ -149,7 +159,7 @@ def prepare_store(job: Job, kernel_version: str) -> bool:
     """
     if not check_store(job, kernel_version):
         return False
-    store = open_store(job.store)
+    store = job_store(job)
     if store.exists() and store.entries():
         if store.read("zarr.json") is not None:
             logger.warning("%s: its creation was interrupted; creating it again", store.location)

@@ -40,21 +40,20 @@ def write_tile(
 
 
 def done_tiles(location: StoreLocation, plan: Sequence[Tile]) -> list[Tile]:
-    """The tiles of `plan` whose done-marker cells are all non-zero (read fresh)."""
-    root = open_store(location).zarr_root(read_only=True)
-    marker = zarr.open_array(root, path=DONE_ARRAY, mode="r")
-    try:
-        status = marker[:]
-    except Exception:  # noqa: BLE001 - an unreadable chunk only means that tile is not done
-        return [tile for tile in plan if _tile_done(marker, tile)]
-    return [tile for tile in plan if status[tile.rows, tile.cols].all()]
+    """The tiles of `plan` whose done-marker chunk exists, from one listing of its keys.
 
-
-def _tile_done(marker: zarr.Array, tile: Tile) -> bool:
-    try:
-        return bool(np.asarray(marker[tile.rows, tile.cols]).all())
-    except Exception:  # noqa: BLE001
-        return False
+    One tile is one chunk, written whole by one task after every other array of the tile, and
+    never all zero (zarr stores no chunk that is all fill value): so a chunk that exists marks a
+    finished tile. Nothing is read per tile, which keeps `status` and planning fast on a store
+    of tens of thousands of tiles, on disk as on object storage; a chunk damaged after it was
+    written is for `dpfractal verify` to find.
+    """
+    written = set()
+    for key in open_store(location).keys(f"{DONE_ARRAY}/c"):
+        parts = key.split("/")  # status/c/ROW/COL
+        if len(parts) == 4 and parts[2].isdigit() and parts[3].isdigit():
+            written.add((int(parts[2]), int(parts[3])))
+    return [tile for tile in plan if (tile.row, tile.col) in written]
 
 
 def last_advanced(location: StoreLocation) -> datetime | None:

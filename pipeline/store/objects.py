@@ -1,0 +1,246 @@
+"""A store on object storage (S3, GCS, Azure) through obstore, and its lease lock.
+
+Why obstore (zarr's `ObjectStore`) and not fsspec/s3fs: its writes are single PUTs (atomic per
+object, so one tile's chunk of one array is never half there), it has real conditional writes
+(`If-None-Match` to create, `If-Match` on the ETag to replace) that make a lock possible, and
+its listings are never cached (s3fs's `ls` goes stale after another process writes: s3fs #903),
+which `status` and resume depend on. Notebooks still open the store with
+`xarray.open_zarr("s3://…", storage_options=…)` (fsspec): a reader needs none of that.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import socket
+import threading
+import time
+import uuid
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
+from typing import Any
+
+import obstore
+from obstore.exceptions import AlreadyExistsError, BaseError, NotFoundError, PreconditionError
+from zarr.abc.store import Store
+from zarr.storage import ObjectStore
+
+from pipeline.locations import redact
+from pipeline.store.errors import StoreError, StoreLocked
+
+__all__ = ["LEASE_S", "LOCK_KEY", "ObjectBackend"]
+
+logger = logging.getLogger(__name__)
+
+LOCK_KEY = "dpfractal-lock.json"
+# A lease lives this long (s) unless its driver renews it, every RENEW_S: a driver killed by
+# SIGKILL holds the store for at most LEASE_S.
+LEASE_S = 30.0
+RENEW_S = 10.0
+# obstore's options that configure its HTTP client rather than the store itself.
+_CLIENT_KEYS = {
+    "allow_http",
+    "allow_invalid_certificates",
+    "connect_timeout",
+    "timeout",
+    "pool_idle_timeout",
+    "proxy_url",
+    "user_agent",
+}
+# Bounded waits: an unreachable endpoint is an error within about half a minute, not a hang.
+_CLIENT_DEFAULTS = {"connect_timeout": "5 seconds", "timeout": "60 seconds"}
+_RETRIES = {"max_retries": 3, "retry_timeout": timedelta(seconds=20)}
+
+
+@dataclass(frozen=True)
+class ObjectBackend:
+    """One job's store under an object-store URL; `options` are obstore's config keys."""
+
+    url: str
+    options: tuple[tuple[str, Any], ...] = field(default=(), repr=False)
+
+    @property
+    def location(self) -> str:
+        return self.url
+
+    def _store(self) -> Any:
+        options = dict(self.options)
+        client = _CLIENT_DEFAULTS | {k: v for k, v in options.items() if k in _CLIENT_KEYS}
+        config = {k: v for k, v in options.items() if k not in _CLIENT_KEYS}
+        try:
+            return obstore.store.from_url(
+                self.url, config=config or None, client_options=client, retry_config=_RETRIES
+            )
+        except (BaseError, ValueError) as exc:
+            raise StoreError(
+                f"{self.url}: cannot use the store options ({self.explain(exc)})"
+            ) from None
+
+    def explain(self, exc: BaseException) -> str:
+        """An obstore error as one line, credentials removed."""
+        text = " ".join(str(exc).split())
+        return redact(text, dict(self.options))[:300]
+
+    def zarr_root(self, read_only: bool = False) -> Store:
+        return ObjectStore(self._store(), read_only=read_only)
+
+    def read(self, key: str) -> bytes | None:
+        try:
+            return bytes(obstore.get(self._store(), key).bytes())
+        except NotFoundError:
+            return None
+        except BaseError as exc:
+            raise StoreError(f"{self.url}: cannot read {key} ({self.explain(exc)})") from None
+
+    def keys(self, prefix: str) -> list[str]:
+        """Every object key under `prefix` (one listing, paged by the service)."""
+        try:
+            pages = obstore.list(self._store(), prefix=prefix.rstrip("/") + "/", chunk_size=1000)
+            return [meta["path"] for page in pages for meta in page]
+        except BaseError as exc:
+            raise StoreError(f"{self.url}: cannot list {prefix} ({self.explain(exc)})") from None
+
+    def exists(self) -> bool:
+        try:
+            page = next(iter(obstore.list(self._store(), chunk_size=1)), [])
+        except BaseError as exc:
+            raise StoreError(f"{self.url}: cannot reach the store ({self.explain(exc)})") from None
+        return bool(page)
+
+    def check_location(self) -> None:
+        self.exists()  # reaches the bucket: a missing bucket or bad credentials fail here
+
+    def entries(self) -> list[str]:
+        try:
+            listing = obstore.list_with_delimiter(self._store())
+        except BaseError as exc:
+            raise StoreError(f"{self.url}: cannot list the store ({self.explain(exc)})") from None
+        names = [prefix.rstrip("/") for prefix in listing["common_prefixes"]]
+        names += [meta["path"] for meta in listing["objects"] if meta["path"] != LOCK_KEY]
+        return sorted(names)
+
+    def clear(self) -> None:
+        store = self._store()
+        keys = [
+            meta["path"]
+            for page in obstore.list(store, chunk_size=1000)
+            for meta in page
+            if meta["path"] != LOCK_KEY
+        ]
+        for start in range(0, len(keys), 1000):
+            obstore.delete(store, keys[start : start + 1000])
+
+    def newest_write(self, prefix: str) -> datetime | None:
+        try:
+            pages = obstore.list(self._store(), prefix=prefix.rstrip("/") + "/", chunk_size=1000)
+            times = [meta["last_modified"] for page in pages for meta in page]
+        except BaseError as exc:
+            raise StoreError(f"{self.url}: cannot list {prefix} ({self.explain(exc)})") from None
+        return max(times).astimezone() if times else None
+
+    @contextlib.contextmanager
+    def lock(self, wait_s: float) -> Iterator[None]:
+        """A lease object, created with If-None-Match and renewed on its ETag (If-Match).
+
+        Exactly one driver creates it; an expired lease (its driver died) is taken over by
+        compare-and-swap, so two drivers racing for it cannot both win.
+        """
+        store = self._store()
+        token = uuid.uuid4().hex
+        deadline = time.monotonic() + wait_s
+        while True:
+            tag, holder = _take(store, token)
+            if tag is not None:
+                break
+            if time.monotonic() >= deadline:
+                expires = datetime.fromtimestamp(holder.get("expires", 0)).astimezone()
+                who = f"{holder.get('host', '?')}, pid {holder.get('pid', '?')}"
+                raise StoreLocked(
+                    f"{self.url} is in use by another dpfractal driver ({who}); its lease "
+                    f"expires at {expires:%H:%M:%S} unless renewed: wait for it to finish "
+                    "(`dpfractal status` follows it) or stop it"
+                )
+            time.sleep(min(0.5, max(0.0, deadline - time.monotonic())))
+        renewal = _Renewal(store, token, tag)
+        renewal.start()
+        try:
+            yield
+        finally:
+            renewal.stop()
+
+    def locked(self) -> bool:
+        """Whether a live (unexpired) lease is on the store, without taking it."""
+        try:
+            holder = json.loads(bytes(obstore.get(self._store(), LOCK_KEY).bytes()))
+        except NotFoundError:
+            return False
+        except (BaseError, ValueError):
+            return True  # unreadable: assume a driver, rather than two
+        return float(holder.get("expires", 0)) > time.time()
+
+
+def _lease(token: str) -> bytes:
+    return json.dumps(
+        {
+            "owner": token,
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "expires": time.time() + LEASE_S,
+        }
+    ).encode()
+
+
+def _take(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
+    """(the lease's ETag, {}) if this driver now holds it, else (None, the holder's lease)."""
+    try:
+        return obstore.put(store, LOCK_KEY, _lease(token), mode="create")["e_tag"], {}
+    except AlreadyExistsError:
+        pass
+    try:
+        current = obstore.get(store, LOCK_KEY)
+        holder = json.loads(bytes(current.bytes()))
+        tag = current.meta["e_tag"]
+    except NotFoundError:
+        return None, {}  # released just now: try again
+    except ValueError:
+        holder, tag = {}, None  # a torn or foreign lease object: take it over if it is old
+    if float(holder.get("expires", 0)) > time.time():
+        return None, holder
+    try:
+        mode = {"e_tag": tag} if tag else "create"
+        return obstore.put(store, LOCK_KEY, _lease(token), mode=mode)["e_tag"], {}
+    except (PreconditionError, AlreadyExistsError):
+        return None, holder  # another driver took the expired lease first
+
+
+class _Renewal(threading.Thread):
+    """Renews a held lease every RENEW_S by compare-and-swap; deletes it when stopped."""
+
+    def __init__(self, store: Any, token: str, tag: str) -> None:
+        super().__init__(name="dpfractal-lease", daemon=True)
+        self._store, self._token, self._tag = store, token, tag
+        self._stopping = threading.Event()
+
+    def run(self) -> None:
+        while not self._stopping.wait(RENEW_S):
+            try:
+                self._tag = obstore.put(
+                    self._store, LOCK_KEY, _lease(self._token), mode={"e_tag": self._tag}
+                )["e_tag"]
+            except PreconditionError:
+                logger.error("the store's lease was taken over by another driver")
+                return
+            except BaseError as exc:  # a passing network error: try again at the next turn
+                logger.warning("could not renew the store's lease (%s)", type(exc).__name__)
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self.join()
+        try:
+            if obstore.head(self._store, LOCK_KEY)["e_tag"] == self._tag:
+                obstore.delete(self._store, LOCK_KEY)
+        except BaseError:
+            pass  # gone already, or unreachable: it expires by itself
