@@ -160,3 +160,76 @@ def dask_cluster(tmp_path: Path) -> Iterator[DaskCluster]:
         yield cluster
     finally:
         cluster.close()
+
+
+class S3:
+    """A bucket of its own on a real S3-compatible server (moto) on 127.0.0.1."""
+
+    SECRET = "dpfractal-test-secret-3f9a1c"  # grep for it: it must never land anywhere
+
+    def __init__(self, endpoint: str, bucket: str) -> None:
+        self.endpoint = endpoint
+        self.bucket = bucket
+
+    def url(self, path: str) -> str:
+        return f"s3://{self.bucket}/{path}"
+
+    def store(self, path: str = "") -> Any:
+        import obstore
+
+        return obstore.store.from_url(self.url(path) if path else f"s3://{self.bucket}")
+
+    def objects(self, prefix: str = "") -> dict[str, bytes]:
+        """Every object under a prefix, by key relative to it."""
+        import obstore
+
+        store = self.store(prefix)
+        keys = [meta["path"] for page in obstore.list(store, chunk_size=1000) for meta in page]
+        return {key: bytes(obstore.get(store, key).bytes()) for key in keys}
+
+    def chunk_bytes(self, path: str) -> dict[str, bytes]:
+        """What conftest.chunk_bytes gives for a local store: the data chunks, by key."""
+        return {
+            key: data
+            for key, data in self.objects(path).items()
+            if key.split("/")[0] in ("flip_time", "status") and "/c/" in f"/{key}"
+        }
+
+    def storage_options(self) -> dict[str, Any]:
+        """fsspec/s3fs options, as a notebook user writes them."""
+        return {"endpoint_url": self.endpoint, "key": "testing-key", "secret": self.SECRET}
+
+
+@pytest.fixture(scope="session")
+def moto_endpoint() -> Iterator[str]:
+    """A real S3-compatible server (moto's ThreadedMotoServer) on 127.0.0.1, a free port."""
+    import logging
+
+    from moto.server import ThreadedMotoServer
+
+    logging.getLogger("werkzeug").setLevel(logging.ERROR)  # no request log on the terminal
+    server = ThreadedMotoServer(ip_address="127.0.0.1", port=0, verbose=False)
+    server.start()
+    host, port = server.get_host_and_port()
+    try:
+        yield f"http://{host}:{port}"
+    finally:
+        server.stop()
+
+
+@pytest.fixture
+def s3(moto_endpoint: str, monkeypatch: pytest.MonkeyPatch) -> S3:
+    """A fresh bucket, and the environment every S3 client here (obstore, s3fs) reads."""
+    import uuid
+
+    import boto3
+
+    monkeypatch.setenv("AWS_ACCESS_KEY_ID", "testing-key")
+    monkeypatch.setenv("AWS_SECRET_ACCESS_KEY", S3.SECRET)
+    monkeypatch.setenv("AWS_REGION", "us-east-1")
+    monkeypatch.setenv("AWS_DEFAULT_REGION", "us-east-1")
+    monkeypatch.setenv("AWS_ENDPOINT_URL", moto_endpoint)
+    monkeypatch.setenv("AWS_ALLOW_HTTP", "true")
+    bucket = f"maps-{uuid.uuid4().hex[:12]}"
+    boto3.client("s3", endpoint_url=moto_endpoint).create_bucket(Bucket=bucket)
+    return S3(moto_endpoint, bucket)

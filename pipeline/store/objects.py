@@ -14,6 +14,7 @@ import contextlib
 import json
 import logging
 import os
+import re
 import socket
 import threading
 import time
@@ -24,22 +25,31 @@ from datetime import datetime, timedelta
 from typing import Any
 
 import obstore
-from obstore.exceptions import AlreadyExistsError, BaseError, NotFoundError, PreconditionError
+from obstore.exceptions import AlreadyExistsError, BaseError, PreconditionError
 from zarr.abc.store import Store
 from zarr.storage import ObjectStore
 
 from pipeline.locations import redact
 from pipeline.store.errors import StoreError, StoreLocked
 
-__all__ = ["LEASE_S", "LOCK_KEY", "ObjectBackend"]
+__all__ = ["LEASE_S", "LOCK_KEY", "LOCK_SUFFIX", "ObjectBackend"]
 
 logger = logging.getLogger(__name__)
 
-LOCK_KEY = "dpfractal-lock.json"
-# A lease lives this long (s) unless its driver renews it, every RENEW_S: a driver killed by
-# SIGKILL holds the store for at most LEASE_S.
+# The lease lives beside the store (URL + ".lock"), not in it: zarr lists a store's members and
+# warns about foreign objects.
+LOCK_SUFFIX = ".lock"
+LOCK_KEY = "lease.json"
+# A lease lives this long (s) unless its driver renews it (every third of it): a driver killed
+# by SIGKILL holds the store for at most that. DPFRACTAL_LEASE_S sets another (tests use 3 s).
 LEASE_S = 30.0
-RENEW_S = 10.0
+
+
+def lease_s() -> float:
+    """The lease's lifetime in s: DPFRACTAL_LEASE_S, else LEASE_S."""
+    return float(os.environ.get("DPFRACTAL_LEASE_S", LEASE_S))
+
+
 # obstore's options that configure its HTTP client rather than the store itself.
 _CLIENT_KEYS = {
     "allow_http",
@@ -51,7 +61,7 @@ _CLIENT_KEYS = {
     "user_agent",
 }
 # Bounded waits: an unreachable endpoint is an error within about half a minute, not a hang.
-_CLIENT_DEFAULTS = {"connect_timeout": "5 seconds", "timeout": "60 seconds"}
+_CLIENT_DEFAULTS = {"connect_timeout": timedelta(seconds=5), "timeout": timedelta(seconds=60)}
 _RETRIES = {"max_retries": 3, "retry_timeout": timedelta(seconds=20)}
 
 
@@ -66,22 +76,36 @@ class ObjectBackend:
     def location(self) -> str:
         return self.url
 
-    def _store(self) -> Any:
+    def _store(self, url: str | None = None) -> Any:
         options = dict(self.options)
         client = _CLIENT_DEFAULTS | {k: v for k, v in options.items() if k in _CLIENT_KEYS}
+        # Client options given here replace obstore's own reading of the environment, so the
+        # one that S3 emulators need (plain HTTP) is read from it as obstore would.
+        if "allow_http" not in client and os.environ.get("AWS_ALLOW_HTTP", "").lower() == "true":
+            client["allow_http"] = True
         config = {k: v for k, v in options.items() if k not in _CLIENT_KEYS}
         try:
             return obstore.store.from_url(
-                self.url, config=config or None, client_options=client, retry_config=_RETRIES
+                url or self.url, config=config or None, client_options=client, retry_config=_RETRIES
             )
-        except (BaseError, ValueError) as exc:
+        except (BaseError, OSError, ValueError) as exc:
             raise StoreError(
                 f"{self.url}: cannot use the store options ({self.explain(exc)})"
             ) from None
 
     def explain(self, exc: BaseException) -> str:
-        """An obstore error as one line, credentials removed."""
+        """An obstore error as one line, credentials removed: the service's own code and message
+        when it sent one (`NoSuchBucket: The specified bucket does not exist`).
+        """
         text = " ".join(str(exc).split())
+        code, message = (
+            re.search(r"<Code>(.*?)</Code>", text),
+            re.search(r"<Message>(.*?)</Message>", text),
+        )
+        if code:
+            text = code.group(1) + (f": {message.group(1)}" if message else "")
+        elif "error sending request" in text or "Connection refused" in text:
+            text = "the endpoint does not answer (" + text.split(" - ")[-1][:120] + ")"
         return redact(text, dict(self.options))[:300]
 
     def zarr_root(self, read_only: bool = False) -> Store:
@@ -90,9 +114,9 @@ class ObjectBackend:
     def read(self, key: str) -> bytes | None:
         try:
             return bytes(obstore.get(self._store(), key).bytes())
-        except NotFoundError:
+        except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
             return None
-        except BaseError as exc:
+        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
             raise StoreError(f"{self.url}: cannot read {key} ({self.explain(exc)})") from None
 
     def keys(self, prefix: str) -> list[str]:
@@ -100,13 +124,13 @@ class ObjectBackend:
         try:
             pages = obstore.list(self._store(), prefix=prefix.rstrip("/") + "/", chunk_size=1000)
             return [meta["path"] for page in pages for meta in page]
-        except BaseError as exc:
+        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
             raise StoreError(f"{self.url}: cannot list {prefix} ({self.explain(exc)})") from None
 
     def exists(self) -> bool:
         try:
             page = next(iter(obstore.list(self._store(), chunk_size=1)), [])
-        except BaseError as exc:
+        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
             raise StoreError(f"{self.url}: cannot reach the store ({self.explain(exc)})") from None
         return bool(page)
 
@@ -116,20 +140,15 @@ class ObjectBackend:
     def entries(self) -> list[str]:
         try:
             listing = obstore.list_with_delimiter(self._store())
-        except BaseError as exc:
+        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
             raise StoreError(f"{self.url}: cannot list the store ({self.explain(exc)})") from None
         names = [prefix.rstrip("/") for prefix in listing["common_prefixes"]]
-        names += [meta["path"] for meta in listing["objects"] if meta["path"] != LOCK_KEY]
+        names += [meta["path"] for meta in listing["objects"]]
         return sorted(names)
 
     def clear(self) -> None:
         store = self._store()
-        keys = [
-            meta["path"]
-            for page in obstore.list(store, chunk_size=1000)
-            for meta in page
-            if meta["path"] != LOCK_KEY
-        ]
+        keys = [meta["path"] for page in obstore.list(store, chunk_size=1000) for meta in page]
         for start in range(0, len(keys), 1000):
             obstore.delete(store, keys[start : start + 1000])
 
@@ -137,7 +156,7 @@ class ObjectBackend:
         try:
             pages = obstore.list(self._store(), prefix=prefix.rstrip("/") + "/", chunk_size=1000)
             times = [meta["last_modified"] for page in pages for meta in page]
-        except BaseError as exc:
+        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
             raise StoreError(f"{self.url}: cannot list {prefix} ({self.explain(exc)})") from None
         return max(times).astimezone() if times else None
 
@@ -148,7 +167,7 @@ class ObjectBackend:
         Exactly one driver creates it; an expired lease (its driver died) is taken over by
         compare-and-swap, so two drivers racing for it cannot both win.
         """
-        store = self._store()
+        store = self._lock_store()
         token = uuid.uuid4().hex
         deadline = time.monotonic() + wait_s
         while True:
@@ -171,11 +190,14 @@ class ObjectBackend:
         finally:
             renewal.stop()
 
+    def _lock_store(self) -> Any:
+        return self._store(self.url + LOCK_SUFFIX)
+
     def locked(self) -> bool:
         """Whether a live (unexpired) lease is on the store, without taking it."""
         try:
-            holder = json.loads(bytes(obstore.get(self._store(), LOCK_KEY).bytes()))
-        except NotFoundError:
+            holder = json.loads(bytes(obstore.get(self._lock_store(), LOCK_KEY).bytes()))
+        except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
             return False
         except (BaseError, ValueError):
             return True  # unreadable: assume a driver, rather than two
@@ -188,7 +210,7 @@ def _lease(token: str) -> bytes:
             "owner": token,
             "host": socket.gethostname(),
             "pid": os.getpid(),
-            "expires": time.time() + LEASE_S,
+            "expires": time.time() + lease_s(),
         }
     ).encode()
 
@@ -203,7 +225,7 @@ def _take(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
         current = obstore.get(store, LOCK_KEY)
         holder = json.loads(bytes(current.bytes()))
         tag = current.meta["e_tag"]
-    except NotFoundError:
+    except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
         return None, {}  # released just now: try again
     except ValueError:
         holder, tag = {}, None  # a torn or foreign lease object: take it over if it is old
@@ -217,7 +239,8 @@ def _take(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
 
 
 class _Renewal(threading.Thread):
-    """Renews a held lease every RENEW_S by compare-and-swap; deletes it when stopped."""
+    """Renews a held lease every third of its lifetime by compare-and-swap; deletes it when
+    stopped."""
 
     def __init__(self, store: Any, token: str, tag: str) -> None:
         super().__init__(name="dpfractal-lease", daemon=True)
@@ -225,7 +248,7 @@ class _Renewal(threading.Thread):
         self._stopping = threading.Event()
 
     def run(self) -> None:
-        while not self._stopping.wait(RENEW_S):
+        while not self._stopping.wait(lease_s() / 3):
             try:
                 self._tag = obstore.put(
                     self._store, LOCK_KEY, _lease(self._token), mode={"e_tag": self._tag}
@@ -233,7 +256,7 @@ class _Renewal(threading.Thread):
             except PreconditionError:
                 logger.error("the store's lease was taken over by another driver")
                 return
-            except BaseError as exc:  # a passing network error: try again at the next turn
+            except (BaseError, OSError) as exc:  # a passing network error: try at the next turn
                 logger.warning("could not renew the store's lease (%s)", type(exc).__name__)
 
     def stop(self) -> None:

@@ -1,0 +1,240 @@
+"""Stores on object storage: a real S3-compatible server (moto) on 127.0.0.1, talked to over
+HTTP by the same client code (obstore; s3fs for notebooks) that users run against AWS.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import obstore
+import pytest
+import xarray as xr
+from conftest import S3, DaskCluster, chunk_bytes, tiny_config, wait_for
+
+from pipeline.cli import main
+from pipeline.config import load_job
+from pipeline.store import StoreLocked, done_tiles, open_store
+from pipeline.store.objects import LOCK_KEY, ObjectBackend, _take
+from pipeline.tiling import plan_tiles
+
+GRID = {"resolution": [32, 24], "tile": 8}
+
+
+def _config(tmp_path: Path, store: str, name: str = "job", **sections) -> Path:
+    import yaml
+
+    path = tmp_path / f"{name}.yaml"
+    sections = {"grid": GRID} | sections  # tiny_config merges a section into its default
+    path.write_text(yaml.safe_dump(tiny_config(store, **sections), sort_keys=False))
+    return path
+
+
+@pytest.fixture
+def reference(tmp_path: Path) -> Path:
+    config = _config(tmp_path, str(tmp_path / "local.zarr"), "local")
+    assert main(["run", str(config)]) == 0
+    return tmp_path / "local.zarr"
+
+
+def test_run_resume_status_verify_on_s3_equal_a_local_store(
+    s3: S3, tmp_path: Path, reference: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url = s3.url("maps/seed.zarr")
+    assert main(["run", str(_config(tmp_path, url))]) == 0
+    assert s3.chunk_bytes("maps/seed.zarr") == chunk_bytes(reference)
+    # Lose two tiles' status, as a killed driver would leave them, and resume from the URL.
+    store = s3.store("maps/seed.zarr")
+    obstore.delete(store, ["status/c/0/1", "status/c/2/2"])
+    job = load_job(_config(tmp_path, url))
+    assert len(done_tiles(open_store(url), plan_tiles(job.grid))) == 10
+    capsys.readouterr()
+    assert main(["status", url]) == 0
+    assert "tiles: 10 / 12 done" in capsys.readouterr().out
+    assert main(["resume", url]) == 0
+    assert s3.chunk_bytes("maps/seed.zarr") == chunk_bytes(reference)
+    assert main(["verify", url, "--recompute", "0.5"]) == 0
+    capsys.readouterr()
+    assert main(["status", url]) == 0
+    out = capsys.readouterr().out
+    assert "state: complete" in out and "12 tiles intact" in out
+
+
+def test_a_notebook_opens_it_as_pangeo_users_write_it(
+    s3: S3, tmp_path: Path, reference: Path
+) -> None:
+    url = s3.url("seed.zarr")
+    assert main(["run", str(_config(tmp_path, url))]) == 0
+    remote = xr.open_zarr(url, storage_options=s3.storage_options())
+    local = xr.open_zarr(reference)
+    assert remote.attrs["result_hash"] == local.attrs["result_hash"]
+    np.testing.assert_array_equal(remote["flip_time"].values, local["flip_time"].values)
+
+
+def test_pictures_and_zoom_work_on_s3(
+    s3: S3, tmp_path: Path, reference: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url = s3.url("seed.zarr")
+    config = _config(tmp_path, url, zooms={"bud": {"theta1": [1.1, 2.2], "theta2": [0.8, 1.7]}})
+    assert main(["run", str(config)]) == 0
+    remote, local = tmp_path / "remote", tmp_path / "local-renders"
+    assert main(["render", url, "--out", str(remote), "--size", "16"]) == 0
+    assert main(["render", str(reference), "--out", str(local), "--size", "16"]) == 0
+    for picture in ("seed-log-16x12.png", "seed-log-32x24.png"):
+        name = picture.replace("seed", "local")
+        assert (remote / picture).read_bytes() == (local / name).read_bytes()
+    assert main(["pyramid", url, "--tiles", "--out", str(remote)]) == 0
+    assert main(["evolution", url, "--frames", "3", "--out", str(remote)]) == 0
+    assert (remote / "seed-evolution-log.gif").is_file()
+    assert main(["zoom", url, "bud", "--resolution", "12", "--out", str(remote)]) == 0
+    assert any(key.startswith("seed-bud-12.zarr/status/c/") for key in s3.objects())
+    assert list(remote.glob("seed-bud-12-log-12x10.png"))
+
+
+def test_credentials_never_land_in_the_store_the_output_or_a_task_key(
+    s3: S3, tmp_path: Path, capfd: pytest.CaptureFixture[str], monkeypatch
+) -> None:
+    monkeypatch.delenv("AWS_SECRET_ACCESS_KEY")  # only the job's store_options hold it
+    options = {"aws_secret_access_key": S3.SECRET, "aws_access_key_id": "testing-key"}
+    url = s3.url("secret.zarr")
+    config = _config(tmp_path, url, store_options=options, cluster={"workers": 1})
+    assert main(["run", str(config)]) == 0
+    assert main(["verify", url, "--recompute", "1"]) == 2  # no credentials in the environment
+    captured = capfd.readouterr()
+    assert "Missing SecretAccessKey" in captured.err
+    monkeypatch.setenv("AWS_SECRET_ACCESS_KEY", S3.SECRET)  # for this test's own look inside
+    for name, data in s3.objects().items():
+        assert S3.SECRET.encode() not in data, name
+        assert S3.SECRET not in name
+    assert S3.SECRET not in captured.out + captured.err
+    saved = json.loads(s3.objects()["secret.zarr/zarr.json"])["attributes"]["config"]
+    assert saved["store_options"] == {}  # both keys are credentials
+    from pipeline.compute.scheduler import task_key_prefix
+
+    assert S3.SECRET not in task_key_prefix(load_job(config))
+
+
+def test_the_lease_lock_lets_exactly_one_driver_in(s3: S3) -> None:
+    backend = open_store(s3.url("locked.zarr"))
+    assert isinstance(backend, ObjectBackend)
+    store = s3.store("locked.zarr.lock")
+    # The server honours If-None-Match: a second create is refused (HTTP 412), else no lock.
+    obstore.put(store, "probe", b"1", mode="create")
+    with pytest.raises(obstore.exceptions.AlreadyExistsError):
+        obstore.put(store, "probe", b"2", mode="create")
+    with backend.lock(wait_s=0):
+        assert backend.locked()
+        with pytest.raises(StoreLocked, match=r"in use by another dpfractal driver .* expires at"):
+            with backend.lock(wait_s=0):
+                pass
+    assert not backend.locked()
+    # Racing for the store: exactly one of several drivers wins.
+    barrier, wins = threading.Barrier(6), []
+
+    def race() -> None:
+        barrier.wait()
+        tag, _ = _take(store, f"driver-{threading.get_ident()}")
+        wins.append(tag is not None)
+
+    threads = [threading.Thread(target=race) for _ in range(6)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(wins) == [False] * 5 + [True]
+
+
+def test_an_expired_lease_is_taken_over_by_exactly_one(s3: S3) -> None:
+    # A driver killed by SIGKILL leaves its lease behind; once expired, one taker wins the CAS.
+    store = s3.store("dead.zarr.lock")
+    dead = {"owner": "gone", "host": "elsewhere", "pid": 1, "expires": 0.0}
+    obstore.put(store, LOCK_KEY, json.dumps(dead).encode(), mode="create")
+    barrier, wins = threading.Barrier(4), []
+
+    def take() -> None:
+        barrier.wait()
+        wins.append(_take(store, f"driver-{threading.get_ident()}")[0] is not None)
+
+    threads = [threading.Thread(target=take) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(wins) == [False] * 3 + [True]
+
+
+def test_a_driver_killed_mid_run_on_s3_resumes_to_the_same_bytes(
+    s3: S3, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setenv("DPFRACTAL_LEASE_S", "3")  # the killed driver's lease, for a short test
+    grid = {"resolution": [96, 96], "tile": 8}
+    local = tmp_path / "local.zarr"
+    flip = {"pendulum": "second", "angle": "pi", "t_max": 12.0}
+    assert main(["run", str(_config(tmp_path, str(local), "local", grid=grid, flip=flip))]) == 0
+    url = s3.url("killed.zarr")
+    config = _config(tmp_path, url, grid=grid, flip=flip)
+    driver = subprocess.Popen(
+        [str(Path(sys.executable).with_name("dpfractal")), "run", str(config)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        wait_for(lambda: any("status/c/" in key for key in s3.objects("killed.zarr")), 60, "a tile")
+    finally:
+        os.kill(driver.pid, signal.SIGKILL)
+        driver.wait()
+    # The dead driver's lease holds the store until it expires, and the refusal says when.
+    assert main(["run", str(config)]) == 2
+    assert "its lease expires at" in capsys.readouterr().err
+    wait_for(lambda: not open_store(url).locked(), 10, "the dead driver's lease to expire")
+    assert main(["run", str(config)]) == 0
+    assert s3.chunk_bytes("killed.zarr") == chunk_bytes(local)
+
+
+def test_workers_elsewhere_need_only_the_url(
+    s3: S3, tmp_path: Path, reference: Path, monkeypatch
+) -> None:
+    # Scheduler and workers started from another folder with another HOME: nothing of the
+    # driver's machine but the store's URL and the service's environment reaches them.
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "home").mkdir(parents=True)
+    monkeypatch.chdir(elsewhere)
+    monkeypatch.setenv("HOME", str(elsewhere / "home"))
+    cluster = DaskCluster(elsewhere)
+    try:
+        cluster.add_worker()
+        cluster.wait_for_workers(1)
+        monkeypatch.chdir(tmp_path)
+        url = s3.url("remote.zarr")
+        scheduler_file = {"workers": None, "scheduler_file": str(cluster.scheduler_file)}
+        config = _config(tmp_path, url, cluster=scheduler_file)
+        assert main(["run", str(config)]) == 0
+    finally:
+        cluster.close()
+    assert s3.chunk_bytes("remote.zarr") == chunk_bytes(reference)
+
+
+@pytest.mark.parametrize(
+    ("store", "environment", "message"),
+    [
+        ("s3://no-such-bucket-here/x.zarr", {}, "NoSuchBucket"),
+        ("ftp://host/x.zarr", {}, "unsupported URL scheme 'ftp'"),
+        ("s3://{bucket}/x.zarr", {"AWS_ENDPOINT_URL": "http://127.0.0.1:9"}, "does not answer"),
+    ],
+)
+def test_bad_object_stores_are_one_line_exit_2(
+    s3: S3, tmp_path: Path, store: str, environment: dict, message: str, monkeypatch, capsys
+) -> None:
+    for name, value in environment.items():
+        monkeypatch.setenv(name, value)
+    config = _config(tmp_path, store.format(bucket=s3.bucket))
+    assert main(["run", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert S3.SECRET not in err
