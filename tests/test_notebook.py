@@ -48,15 +48,22 @@ def _reap(kernel: subprocess.Popen[bytes]) -> None:
     kernel.wait(timeout=60)
 
 
+@pytest.mark.parametrize("where", ["local", "s3"])
 def test_explore_notebook_executes_top_to_bottom(
-    tmp_path: Path, kernel_name: str, monkeypatch: pytest.MonkeyPatch
+    where: str, tmp_path: Path, kernel_name: str, monkeypatch: pytest.MonkeyPatch, request
 ) -> None:
+    # Once on a local folder, once on an S3 store opened as pangeo users do (storage_options).
+    store = str(tmp_path / "map.zarr")
+    if where == "s3":
+        s3 = request.getfixturevalue("s3")
+        store = s3.url("maps/map.zarr")
+        monkeypatch.setenv("DPFRACTAL_STORAGE_OPTIONS", json.dumps(s3.storage_options()))
     job = load_job(
         {
             "physics": {"model": "point"},
             "flip": {"t_max": 5.0},
             "grid": {"theta1": ["-pi", "pi"], "theta2": ["-pi", "pi"], "resolution": [40, 40]},
-            "store": str(tmp_path / "map.zarr"),
+            "store": store,
             "cluster": {"workers": 0},
             "zooms": {"upper-bud": {"theta1": [1.1, 2.2], "theta2": [0.8, 1.7]}},
         }

@@ -238,3 +238,41 @@ def test_bad_object_stores_are_one_line_exit_2(
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert S3.SECRET not in err
+
+
+def test_submit_to_s3_survives_a_killed_worker(
+    s3: S3, tmp_path: Path, dask_cluster: DaskCluster, capsys: pytest.CaptureFixture[str]
+) -> None:
+    grid = {"resolution": [128, 128], "tile": 8}
+    flip = {"pendulum": "second", "angle": "pi", "t_max": 10.0}
+    local = tmp_path / "local.zarr"
+    assert main(["run", str(_config(tmp_path, str(local), "local", grid=grid, flip=flip))]) == 0
+    url = s3.url("submitted.zarr")
+    config = _config(tmp_path, url, grid=grid, flip=flip)
+    assert main(["submit", str(config), "--scheduler", dask_cluster.address]) == 0
+    assert "submitted 128 tasks" in capsys.readouterr().out
+    # Kill one worker once tiles land; dask reschedules its tasks on the other.
+    wait_for(lambda: any("status/c/" in key for key in s3.objects("submitted.zarr")), 60, "a tile")
+    victim = dask_cluster.workers[0]
+    os.kill(victim.pid, signal.SIGKILL)
+    victim.wait()
+    plan = plan_tiles(load_job(config).grid)
+    wait_for(lambda: len(done_tiles(open_store(url), plan)) == len(plan), 120, "every tile")
+    assert s3.chunk_bytes("submitted.zarr") == chunk_bytes(local)
+    assert main(["status", url]) == 0
+    assert "state: complete" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("done", [1, 3, 6])
+def test_an_interrupted_creation_on_s3_is_created_again(
+    done: int, s3: S3, tmp_path: Path, reference: Path
+) -> None:
+    import kernels
+    from pipeline.store import creation_steps
+
+    url = s3.url(f"interrupted-{done}.zarr")
+    job = load_job(_config(tmp_path, url))
+    for step in creation_steps(job, kernels.KERNEL_VERSION)[:done]:
+        step()
+    assert main(["resume", url]) == 0
+    assert s3.chunk_bytes(f"interrupted-{done}.zarr") == chunk_bytes(reference)
