@@ -6,6 +6,9 @@ peak memory, and, in the same run on a random sample of the same grid, the point
 per-point numba loop and of scipy's DOP853 per core, as ratios. The store is made afresh.
 
     python scripts/bench.py configs/seed-10M.yaml [--workers 2] [--sample 2000]
+
+With --s3 the same job then runs again into an S3 store on a real S3-compatible server (moto,
+on 127.0.0.1) in the same run, and the ratio of the two task phases is printed.
 """
 
 import argparse
@@ -74,6 +77,7 @@ def main() -> None:
     parser.add_argument("--sample", type=int, default=2000, help="points for the plain loop")
     parser.add_argument("--scipy", type=int, default=40, help="points for scipy")
     parser.add_argument("--store", type=Path, default=None, help="store path (default: job's)")
+    parser.add_argument("--s3", action="store_true", help="also run into an S3 store (moto)")
     args = parser.parse_args()
     job = load_job(args.config)
     if args.store is not None:
@@ -104,6 +108,39 @@ def main() -> None:
     for name, value in base.items():
         print(f"  {name} on {sizes[name]} sampled points: {value:,.0f} points/s per core; "
               f"pipeline per core is {per_core / value:,.0f}x")  # fmt: skip
+    if args.s3:
+        compare_s3(job, args.workers, cluster_s + summary.wall_s)
+
+
+def compare_s3(job, workers: int, local_s: float) -> None:
+    """The same job into s3://bench/<name> on moto; prints the ratio to the local run."""
+    import logging
+    import os
+
+    import boto3
+    from moto.server import ThreadedMotoServer
+
+    logging.getLogger("werkzeug").setLevel(logging.ERROR)
+    server = ThreadedMotoServer(ip_address="127.0.0.1", port=0, verbose=False)
+    server.start()
+    host, port = server.get_host_and_port()
+    os.environ.update(
+        AWS_ACCESS_KEY_ID="bench", AWS_SECRET_ACCESS_KEY="bench", AWS_REGION="us-east-1",
+        AWS_DEFAULT_REGION="us-east-1", AWS_ENDPOINT_URL=f"http://{host}:{port}",
+        AWS_ALLOW_HTTP="true",
+    )  # fmt: skip
+    boto3.client("s3").create_bucket(Bucket="bench")
+    remote = job.model_copy(update={"store": f"s3://bench/{Path(str(job.store)).name}"})
+    try:
+        start = time.time()
+        with local_cluster(workers) as cluster, Client(cluster) as client:
+            summary = run_job(remote, client, JobProgress("s3"))
+        s3_s = time.time() - start
+    finally:
+        server.stop()
+    print(f"  the same job into {remote.store} (moto on 127.0.0.1): {s3_s:.1f} s "
+          f"(tasks {summary.wall_s:.1f} s) against {local_s:.1f} s into a folder: "
+          f"{s3_s / local_s:.2f}x")  # fmt: skip
 
 
 if __name__ == "__main__":
