@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -276,3 +277,106 @@ def test_an_interrupted_creation_on_s3_is_created_again(
         step()
     assert main(["resume", url]) == 0
     assert s3.chunk_bytes(f"interrupted-{done}.zarr") == chunk_bytes(reference)
+
+
+@pytest.fixture(scope="module")
+def iam_s3(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, object]]:
+    """A moto server that checks signatures and IAM policies, in its own process: an admin who
+    may do anything, and a reader who may only list and get; a bucket with a finished store.
+    """
+    import socket
+
+    import boto3
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    # The first six requests (creating the two users, their keys and policies) need no signature.
+    environment = dict(os.environ, INITIAL_NO_AUTH_ACTION_COUNT="6")
+    server = subprocess.Popen(
+        [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+        env=environment,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    endpoint = f"http://127.0.0.1:{port}"
+    try:
+        wait_for(lambda: _answers(endpoint), 30, "the moto server")
+        unsigned = {"aws_access_key_id": "bootstrap", "aws_secret_access_key": "bootstrap"}
+        iam = boto3.client("iam", endpoint_url=endpoint, region_name="us-east-1", **unsigned)
+        keys = {}
+        for user, actions in (("admin", ["s3:*"]), ("reader", ["s3:GetObject", "s3:ListBucket"])):
+            iam.create_user(UserName=user)
+            keys[user] = iam.create_access_key(UserName=user)["AccessKey"]
+            statement = {"Effect": "Allow", "Action": actions, "Resource": "*"}
+            document = json.dumps({"Version": "2012-10-17", "Statement": [statement]})
+            iam.put_user_policy(UserName=user, PolicyName=user, PolicyDocument=document)
+        yield {"endpoint": endpoint, "keys": keys, "bucket": "guarded"}
+    finally:
+        server.kill()
+        server.wait()
+
+
+def _answers(endpoint: str) -> bool:
+    # A TCP connection only: an HTTP request would use up one of the unsigned requests.
+    import socket
+
+    host, port = endpoint.removeprefix("http://").split(":")
+    try:
+        socket.create_connection((host, int(port)), timeout=1).close()
+    except OSError:
+        return False
+    return True
+
+
+def _admin_s3(iam_s3) -> object:
+    # Explicit keys: boto3's default session caches the first credentials it found.
+    import boto3
+
+    key = iam_s3["keys"]["admin"]
+    return boto3.client(
+        "s3",
+        endpoint_url=iam_s3["endpoint"],
+        region_name="us-east-1",
+        aws_access_key_id=key["AccessKeyId"],
+        aws_secret_access_key=key["SecretAccessKey"],
+    )
+
+
+def _as(monkeypatch, iam_s3, user: str, secret: str | None = None) -> None:
+    key = iam_s3["keys"][user]
+    monkeypatch.setenv("AWS_ENDPOINT_URL", iam_s3["endpoint"])
+    monkeypatch.setenv("AWS_ALLOW_HTTP", "true")
+    monkeypatch.setenv("AWS_REGION", "us-east-1")
+    monkeypatch.setenv("AWS_ACCESS_KEY_ID", key["AccessKeyId"])
+    monkeypatch.setenv("AWS_SECRET_ACCESS_KEY", secret or key["SecretAccessKey"])
+
+
+def test_wrong_credentials_and_a_read_only_bucket_are_one_line_exit_2(
+    iam_s3, tmp_path: Path, monkeypatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+
+    _as(monkeypatch, iam_s3, "admin")
+    _admin_s3(iam_s3).create_bucket(Bucket="guarded")
+    url = "s3://guarded/map.zarr"
+    assert main(["run", str(_config(tmp_path, url))]) == 0
+    # Wrong credentials: refused in one line, naming the store and the cause.
+    _as(monkeypatch, iam_s3, "admin", secret="not-the-secret")
+    capsys.readouterr()
+    for argv in (["status", url], ["run", str(_config(tmp_path, url))], ["render", url]):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: {url}") and "SignatureDoesNotMatch" in err, err
+        assert len(err.strip().splitlines()) == 1 and "not-the-secret" not in err
+    # A read-only bucket: the store is read, and a new one is refused before anything is written.
+    _as(monkeypatch, iam_s3, "reader")
+    assert main(["status", url]) == 0
+    capsys.readouterr()
+    new = "s3://guarded/new.zarr"
+    assert main(["run", str(_config(tmp_path, new, "new"))]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {new}: cannot take the store's lock (AccessDenied")
+    assert len(err.strip().splitlines()) == 1
+    _as(monkeypatch, iam_s3, "admin")
+    written = obstore.list(obstore.store.from_url("s3://guarded"), prefix="new.zarr").collect()
+    assert not written and open_store(url).exists()

@@ -171,7 +171,11 @@ class ObjectBackend:
         token = uuid.uuid4().hex
         deadline = time.monotonic() + wait_s
         while True:
-            tag, holder = _take(store, token)
+            try:
+                tag, holder = _take(store, token)
+            except (BaseError, OSError) as exc:  # e.g. AccessDenied: a read-only bucket
+                why = self.explain(exc)
+                raise StoreError(f"{self.url}: cannot take the store's lock ({why})") from None
             if tag is not None:
                 break
             if time.monotonic() >= deadline:
