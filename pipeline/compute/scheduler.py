@@ -12,19 +12,21 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Protocol
+from typing import Any, Protocol
 
-from distributed import Client, as_completed, fire_and_forget
+from distributed import Client, Future, as_completed, fire_and_forget
 
 import kernels
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
 from pipeline.config import Job
+from pipeline.locations import redact
 from pipeline.metrics import job_metrics, skip_mask
 from pipeline.store import done_tiles, job_store, lock_store, prepare_store, write_record
 from pipeline.tiling import TileTask, lost_symmetry, pending_tiles, plan_tasks, plan_tiles
 
 __all__ = [
     "ProgressReporter",
+    "collect",
     "RunSummary",
     "plan_job",
     "run_job",
@@ -98,18 +100,36 @@ def run_tasks(
             try:
                 results.append(compute_task(task, job))
             except Exception as exc:
-                raise TaskFailed(f"tile {task.tile.row, task.tile.col} failed: {exc}") from exc
+                why = redact(str(exc), dict(job.store_options))
+                raise TaskFailed(f"tile {task.tile.row, task.tile.col} failed: {why}") from exc
             if progress is not None:
                 progress.advance(results[-1].points)
         return results
     keys = [_task_key(job, task) for task in tasks]
     futures = client.map(compute_task, tasks, job=job, key=keys, pure=False)
+    return collect(client, futures, progress, TaskFailed, job)
+
+
+def collect(
+    client: Client,
+    futures: list[Future],
+    progress: ProgressReporter | None,
+    failure: type[Exception],
+    job: Job,
+) -> list[Any]:
+    """Results of futures as they finish (each with a `points` for progress), releasing each.
+
+    The first task that raised ends it as `failure` naming the task (credentials redacted from
+    its message); any exit, Ctrl-C included, cancels what is left.
+    """
+    results = []
     try:
         for future in as_completed(futures):
             try:
                 results.append(future.result())
             except Exception as exc:
-                raise TaskFailed(f"task {future.key} failed: {exc}") from exc
+                why = redact(str(exc), dict(job.store_options))
+                raise failure(f"task {future.key} failed: {why}") from exc
             future.release()
             if progress is not None:
                 progress.advance(results[-1].points)

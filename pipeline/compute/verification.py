@@ -16,10 +16,10 @@ from typing import Literal
 
 import numpy as np
 import zarr
-from distributed import Client, as_completed
+from distributed import Client
 
 from pipeline.compute.cluster import tasks_on_scheduler
-from pipeline.compute.scheduler import ProgressReporter, run_tasks
+from pipeline.compute.scheduler import ProgressReporter, collect, run_tasks
 from pipeline.compute.tasks import TaskStats, compute_tile
 from pipeline.config import Job
 from pipeline.errors import RunFailed
@@ -170,18 +170,7 @@ def verify_job(
         ]
         check = functools.partial(check_tile, job)
         futures = client.map(check, plan, flags, key=keys, pure=False)
-        try:
-            for future in as_completed(futures):
-                try:
-                    checks.append(future.result())
-                except Exception as exc:
-                    raise RunFailed(f"verify task {future.key} failed: {exc}") from exc
-                future.release()
-                if progress is not None:
-                    progress.advance(checks[-1].points)
-        except BaseException:
-            client.cancel(futures)
-            raise
+        checks = collect(client, futures, progress, RunFailed, job)
     return VerifyReport(
         checks=tuple(sorted(checks, key=lambda check: check.tile)),
         checksummed=_checksummed(job),
