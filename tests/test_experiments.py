@@ -138,3 +138,26 @@ def test_evolution_uses_the_same_colours_as_the_still_render(store: Path) -> Non
     classes, u = aggregate_map(dataset["flip_time"], Frame(info.extent, 32, 32), scale)
     (last,) = evolution_frames(classes, u, scale, [info.t_max])
     assert np.array_equal(last, shade_classes(classes, u, scale))
+
+
+def test_an_odd_sized_video_is_padded_not_resampled(tmp_path: Path) -> None:
+    import av
+
+    from pipeline.pictures import write_mp4
+
+    rng = np.random.default_rng(0)
+    frames = [np.full((31, 45, 3), 40 * k, dtype=np.uint8) for k in range(1, 5)]
+    frames[2][10:20, 10:30] = rng.integers(0, 255, (10, 20, 3), dtype=np.uint8)
+    path = write_mp4(frames, tmp_path / "odd.mp4", fps=30)
+    with av.open(str(path)) as container:
+        decoded = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+        assert container.streams.video[0].average_rate == 30
+    assert len(decoded) == 4 and decoded[0].shape == (32, 46, 3)
+    # Flat frames come back flat (no scaling blur) away from the black padding's edge.
+    for k, frame in enumerate(decoded):
+        if k != 2:
+            error = np.abs(frame[:30, :44].astype(int) - 40 * (k + 1))
+            assert error.max() <= 8 and error.mean() <= 2  # H.264 is lossy, not blurred
+        assert frame[31:, :].max() <= 20 and frame[:, 45:].max() <= 20
+    with pytest.raises(ValueError, match="same size"):
+        write_mp4([frames[0], frames[0][:30]], tmp_path / "mixed.mp4")

@@ -131,6 +131,8 @@ def test_render_reports_the_fraction_not_computed(store: Path, tmp_path: Path) -
         (["energetics", "--g", "inf"], "--g: must be a finite number > 0"),
         (["perturbation", "--t-end", "inf"], "--t-end a finite number"),
         (["perturbation", "--epsilon", "0"], "--epsilon"),
+        (["perturbation", "--format", "avi"], "--format: expected mp4 or gif"),
+        (["evolution", "{store}", "--fps", "0"], "--fps: expected 1 to 240"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(
@@ -167,18 +169,45 @@ def test_energetics_prints_the_boundary_and_writes_a_figure(tmp_path: Path) -> N
     assert size_of(tmp_path / "energetics-rod-second.png")[0] > 300
 
 
+def _decode(path: Path) -> list[np.ndarray]:
+    """Every frame of a video, decoded (RGB), in order."""
+    import av
+
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        assert stream.codec_context.name == "h264" and stream.codec_context.pix_fmt == "yuv420p"
+        return [frame.to_ndarray(format="rgb24") for frame in container.decode(stream)]
+
+
 def test_perturbation_prints_a_positive_lyapunov_estimate(tmp_path: Path) -> None:
     result = invoke("perturbation", "--frames", 5, "--t-end", 12, "--out", tmp_path)
     assert result.exit_code == 0, result.output
     rate = float(re.search(r"λ = ([0-9.e+-]+) /s", result.output).group(1))
     assert 0.05 < rate < 5
-    with Image.open(tmp_path / "perturbation-point-eps0.01.gif") as gif:
-        assert gif.n_frames == 5
+    frames = _decode(tmp_path / "perturbation-point-eps0.01.mp4")
+    assert len(frames) == 5 and frames[0].shape == (320, 320, 3)
+    assert all(
+        np.abs(a.astype(int) - b).mean() > 0.1 for a, b in zip(frames, frames[1:], strict=False)
+    )
     assert (tmp_path / "perturbation-point-eps0.01-separation.png").is_file()
+    gif = invoke("perturbation", "--frames", 5, "--t-end", 12, "--out", tmp_path, "--format", "gif")
+    assert gif.exit_code == 0, gif.output
+    with Image.open(tmp_path / "perturbation-point-eps0.01.gif") as image:
+        assert image.n_frames == 5
 
 
 def test_evolution_has_the_frames_asked_for(store: Path, tmp_path: Path) -> None:
-    result = invoke("evolution", store, "--frames", 7, "--out", tmp_path)
+    result = invoke("evolution", store, "--frames", 7, "--out", tmp_path, "--fps", 12)
+    assert result.exit_code == 0, result.output
+    frames = _decode(tmp_path / "map-evolution-log.mp4")
+    # The map (40 x 32) and its caption strip (18 rows), already even: written pixel for pixel.
+    assert len(frames) == 7 and frames[0].shape == (32 + 18, 40, 3)
+    assert np.abs(frames[0].astype(int) - frames[-1]).mean() > 1  # the map fills in
+    import av
+
+    with av.open(str(tmp_path / "map-evolution-log.mp4")) as container:
+        assert container.streams.video[0].average_rate == 12
+    result = invoke("evolution", store, "--frames", 7, "--out", tmp_path, "--format", "gif")
     assert result.exit_code == 0, result.output
     with Image.open(tmp_path / "map-evolution-log.gif") as gif:
         assert gif.n_frames == 7

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from pipeline.cli.options import CommandError
+from pipeline.cli.options import CommandError, FormatOpt, FpsOpt, check_video
 from pipeline.cli.progress import console
 
 if TYPE_CHECKING:
@@ -62,9 +62,14 @@ def perturbation(
     length: LengthOpt = 1.0,
     mass: MassOpt = 1.0,
     out: OutFolderOpt = Path("renders"),
+    video_format: FormatOpt = "mp4",
+    fps: FpsOpt = 30,
 ) -> None:
     """Two pendulums from θ1 = θ2 = π/2, one at θ2 + ε: animation, separation, Lyapunov fit."""
-    from pipeline.experiments import diverge, plot_divergence, write_swing_gif
+    from pipeline.experiments import diverge, plot_divergence, swing_frames, write_swing_gif
+    from pipeline.pictures import write_mp4
+
+    check_video(video_format, fps)
 
     physics = _physics(model, g, length, mass)
     if not 0 < abs(epsilon) < 1:
@@ -74,7 +79,11 @@ def perturbation(
     divergence = diverge(physics, epsilon, t_end)
     tag = f"{model}-eps{epsilon:g}"
     plot = plot_divergence(divergence, physics, out / f"perturbation-{tag}-separation.png")
-    gif = write_swing_gif(physics, out / f"perturbation-{tag}.gif", epsilon, t_end, frames)
+    if video_format == "gif":  # in real time, as the seed's
+        gif = write_swing_gif(physics, out / f"perturbation-{tag}.gif", epsilon, t_end, frames)
+    else:
+        images = swing_frames(physics, epsilon, t_end, frames)
+        gif = write_mp4(images, out / f"perturbation-{tag}.mp4", fps)
     unit = physics.time_unit()
     console.print(
         f"Lyapunov estimate: λ = {divergence.growth_rate:.3g} /s "

@@ -11,8 +11,11 @@ from pipeline.errors import UserError
 from pipeline.locations import Location, parse_location
 
 __all__ = [
+    "VIDEO_FORMATS",
     "CmapOpt",
     "CommandError",
+    "FormatOpt",
+    "FpsOpt",
     "IslandOpt",
     "OutOpt",
     "SchedulerOpt",
@@ -20,6 +23,7 @@ __all__ = [
     "SpanOpt",
     "StoreArg",
     "WorkersOpt",
+    "check_video",
     "store_option",
 ]
 
@@ -65,3 +69,14 @@ SpanOpt = Annotated[
     typer.Option(help="Flip times (s) at the two ends of the palette (default: √(l/g) to t_max)."),
 ]
 IslandOpt = Annotated[bool, typer.Option("--island", help="Draw the energy island's boundary.")]
+FormatOpt = Annotated[str, typer.Option("--format", help="mp4 (H.264, 30 fps by default) or gif.")]
+FpsOpt = Annotated[int, typer.Option(help="Frames per second of an MP4.")]
+VIDEO_FORMATS = ("mp4", "gif")
+
+
+def check_video(video_format: str, fps: int) -> None:
+    """CommandError for an animation format or frame rate the writers cannot take."""
+    if video_format not in VIDEO_FORMATS:
+        raise CommandError(f"--format: expected mp4 or gif, got {video_format!r}")
+    if not 1 <= fps <= 240:
+        raise CommandError(f"--fps: expected 1 to 240, got {fps}")

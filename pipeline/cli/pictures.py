@@ -16,11 +16,14 @@ from pipeline.angles import parse_angle
 from pipeline.cli.options import (
     CmapOpt,
     CommandError,
+    FormatOpt,
+    FpsOpt,
     IslandOpt,
     OutOpt,
     SchemeOpt,
     SpanOpt,
     StoreArg,
+    check_video,
     store_option,
 )
 from pipeline.cli.progress import console, step_bar
@@ -265,30 +268,38 @@ def evolution(
     cmap: CmapOpt = "bmy",
     span: SpanOpt = None,
     out: OutOpt = None,
+    video_format: FormatOpt = "mp4",
+    fps: FpsOpt = 30,
 ) -> None:
     """Animate the map as the horizon grows, from the stored map alone (no integration)."""
     from pipeline.pictures import (
         Frame,
         aggregate_map,
+        captioned,
         choose_level,
         evolution_frames,
         fit_size,
         write_gif,
+        write_mp4,
     )
 
     if frames < 1:
         raise CommandError(f"--frames: expected at least 1, got {frames}")
+    check_video(video_format, fps)
     levels, info = open_store_map(store)
     scale = colour_scale(info, scheme, cmap, span)
     frame = Frame(info.extent, *fit_size(info.shape, min(size, max(info.shape))))
     classes, u = aggregate_map(choose_level(levels, frame)["flip_time"], frame, scale)
     horizons = [info.t_max * (k + 1) / frames for k in range(frames)]
     images = [image[::-1] for image in evolution_frames(classes, u, scale, horizons)]
-    path = write_gif(
-        images,
-        default_out(store, out) / f"{stem(store)}-evolution-{scheme}.gif",
-        captions=[f"flipped by t = {t:.3g} s" for t in horizons],
-    )
+    captions = [f"flipped by t = {t:.3g} s" for t in horizons]
+    target = default_out(store, out) / f"{stem(store)}-evolution-{scheme}.{video_format}"
+    if video_format == "gif":
+        path = write_gif(images, target, captions=captions)
+    else:
+        path = write_mp4(
+            [captioned(i, c) for i, c in zip(images, captions, strict=True)], target, fps
+        )
     console.print(f"wrote {path} ({frames} frames up to t_max = {info.t_max:g} s)")
 
 

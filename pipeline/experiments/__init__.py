@@ -9,6 +9,7 @@ from pipeline.experiments.perturbation import (
     fit_growth_rate,
     plot_divergence,
     state_separation,
+    swing_frames,
     write_swing_gif,
 )
 
@@ -21,5 +22,6 @@ __all__ = [
     "plot_divergence",
     "plot_energetics",
     "state_separation",
+    "swing_frames",
     "write_swing_gif",
 ]

@@ -23,6 +23,7 @@ __all__ = [
     "fit_growth_rate",
     "plot_divergence",
     "state_separation",
+    "swing_frames",
     "write_swing_gif",
 ]
 
@@ -130,9 +131,27 @@ def write_swing_gif(
     size: int = 320,
     theta: tuple[float, float] = (math.pi / 2, math.pi / 2),
 ) -> Path:
-    """GIF of both pendulums swinging (blue: unperturbed, orange: θ2 + ε); `frames` frames."""
+    """GIF of both pendulums swinging (blue: unperturbed, orange: θ2 + ε), in real time."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    images = [
+        Image.fromarray(rgb).quantize(colors=16)
+        for rgb in swing_frames(physics, epsilon, t_end, frames, size, theta)
+    ]
+    duration = max(20, round(1000 * t_end / max(frames - 1, 1)))
+    images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0)
+    return path
+
+
+def swing_frames(
+    physics: kernels.Pendulum,
+    epsilon: float = 0.01,
+    t_end: float = 20.0,
+    frames: int = 200,
+    size: int = 320,
+    theta: tuple[float, float] = (math.pi / 2, math.pi / 2),
+) -> list[npt.NDArray[np.uint8]]:
+    """RGB frames (size x size) of both pendulums at `frames` times over [0, t_end] s."""
     times = np.linspace(0.0, t_end, frames)
     states = kernels.simulate([theta[0], theta[0]], [theta[1], theta[1] + epsilon], times, physics)
     reach = float(physics.length) + physics.arm2[0]
@@ -149,7 +168,5 @@ def write_swing_gif(
             for x, y in joints[1:]:
                 draw.ellipse([x - 6, y - 6, x + 6, y + 6], fill=colour)
         draw.text((6, 6), f"t = {t:5.2f} s   eps = {epsilon:g} rad", fill=(0, 0, 0))
-        images.append(image.quantize(colors=16))
-    duration = max(20, round(1000 * t_end / max(frames - 1, 1)))
-    images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0)
-    return path
+        images.append(np.asarray(image))
+    return images

@@ -17,11 +17,12 @@ from pipeline.pictures.geometry import (
     fit_size,
     window_cells,
 )
-from pipeline.pictures.images import write_gif, write_png
+from pipeline.pictures.images import captioned, write_gif, write_png
 from pipeline.pictures.legend import write_legend
 from pipeline.pictures.maps import MapInfo, open_map, read_map_info
 from pipeline.pictures.pyramid import open_levels, plan_levels, write_pyramid
 from pipeline.pictures.raster import Picture, aggregate_map, choose_level, preload, render_frame
+from pipeline.pictures.video import write_mp4
 from pipeline.pictures.xyz import max_zoom, plan_xyz_tiles, write_tiles
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     "Window",
     "WindowError",
     "aggregate_map",
+    "captioned",
     "cell_edges",
     "cells_window",
     "choose_level",
@@ -51,6 +53,7 @@ __all__ = [
     "window_cells",
     "write_gif",
     "write_legend",
+    "write_mp4",
     "write_png",
     "write_pyramid",
     "write_tiles",

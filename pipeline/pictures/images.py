@@ -1,4 +1,4 @@
-"""Image writers: PNG for maps and tiles, GIF for animations."""
+"""Image writers: PNG for maps and tiles, GIF for animations, and caption strips."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from PIL import Image, ImageDraw
 
-__all__ = ["write_gif", "write_png"]
+__all__ = ["captioned", "write_gif", "write_png"]
 
 
 def write_png(rgba: npt.NDArray[np.uint8], path: str | Path) -> Path:
@@ -20,6 +20,15 @@ def write_png(rgba: npt.NDArray[np.uint8], path: str | Path) -> Path:
     # file about 30 % larger.
     Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(path, compress_level=1)
     return path
+
+
+def captioned(frame: npt.NDArray[np.uint8], caption: str) -> npt.NDArray[np.uint8]:
+    """The RGB frame with an 18-pixel white strip below it holding the caption."""
+    image = Image.fromarray(np.ascontiguousarray(frame[..., :3]))
+    strip = Image.new("RGB", (image.width, image.height + 18), (255, 255, 255))
+    strip.paste(image, (0, 0))
+    ImageDraw.Draw(strip).text((4, image.height + 3), caption, fill=(0, 0, 0))
+    return np.asarray(strip)
 
 
 def write_gif(
@@ -33,12 +42,8 @@ def write_gif(
     path.parent.mkdir(parents=True, exist_ok=True)
     images = []
     for k, frame in enumerate(frames):
-        image = Image.fromarray(np.ascontiguousarray(frame[..., :3]))
-        if captions is not None:
-            strip = Image.new("RGB", (image.width, image.height + 18), (255, 255, 255))
-            strip.paste(image, (0, 0))
-            ImageDraw.Draw(strip).text((4, image.height + 3), captions[k], fill=(0, 0, 0))
-            image = strip
+        rgb = captioned(frame, captions[k]) if captions is not None else frame[..., :3]
+        image = Image.fromarray(np.ascontiguousarray(rgb))
         # An adaptive palette per frame: 256 colours hold the colormap and the fixed colours.
         images.append(image.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=0))
     images[0].save(path, save_all=True, append_images=images[1:], duration=duration_ms, loop=0)
