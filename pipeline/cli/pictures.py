@@ -5,10 +5,8 @@ Thin typer wrappers: they parse options, call `pipeline.pictures`, and report wh
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -24,11 +22,10 @@ from pipeline.cli.options import (
     SpanOpt,
     StoreArg,
     check_video,
-    store_option,
 )
 from pipeline.cli.progress import console, step_bar
-from pipeline.locations import Location, location_name
-from pipeline.store import damaged_reads
+from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store, stem
+from pipeline.locations import Location
 
 # datashader, xarray, dask.array and matplotlib cost seconds to import: they are imported inside
 # the commands that draw, so `dpfractal run` and `status` start without them.
@@ -37,43 +34,9 @@ if TYPE_CHECKING:
 
     from pipeline.pictures import ColourScale, MapInfo, Window
 
-__all__ = [
-    "COMMANDS",
-    "colour_scale",
-    "default_out",
-    "open_store_map",
-    "reads_store",
-    "write_renders",
-]
+__all__ = ["COMMANDS", "write_renders"]
 
 DEFAULT_SIZES = [512, 1024, 2048]
-
-
-def reads_store(command: Callable[..., None]) -> Callable[..., None]:
-    """A picture command whose undecodable chunks are StoreDamaged (exit 3), naming its store."""
-
-    @functools.wraps(command)
-    def run(store: str, *args: Any, **kwargs: Any) -> None:
-        with damaged_reads(str(store)):
-            command(store, *args, **kwargs)
-
-    return run
-
-
-def colour_scale(
-    info: MapInfo, scheme: str, cmap: str, span: tuple[float, float] | None
-) -> ColourScale:
-    """The map's colour scale for the options, or CommandError naming the bad one."""
-    from pipeline.pictures import SCHEMES
-
-    if scheme not in SCHEMES:
-        raise CommandError(f"--scheme: expected one of {', '.join(SCHEMES)}, got {scheme!r}")
-    if span is not None and None in span:  # typer gives (None, None) for an absent tuple
-        span = None
-    try:
-        return info.colour_scale(scheme, cmap, span)
-    except ValueError as exc:  # "cmap: ..." or "span: ...": name the option
-        raise CommandError(f"--{exc}") from None
 
 
 def window_from_options(theta1: tuple[str, str], theta2: tuple[str, str]) -> Window:
@@ -85,27 +48,6 @@ def window_from_options(theta1: tuple[str, str], theta2: tuple[str, str]) -> Win
     except ValueError as exc:
         raise CommandError(f"--theta1/--theta2: {exc}") from None
     return Window((angles[0], angles[1]), (angles[2], angles[3]))
-
-
-def default_out(store: Location | str, out: Path | None) -> Path:
-    """--out, else renders/ beside a local store (in the current folder for an object store)."""
-    if out is not None:
-        return out
-    location = store_option(str(store), "STORE")
-    return location.parent / "renders" if isinstance(location, Path) else Path("renders")
-
-
-def stem(store: Location | str) -> str:
-    """The store's name without `.zarr`: the stem of its image names."""
-    return location_name(store_option(str(store), "STORE")).removesuffix(".zarr")
-
-
-def open_store_map(store: Location | str) -> tuple[list[xr.Dataset], MapInfo]:
-    """The store's pyramid levels (level 0 first) and what its job says."""
-    from pipeline.pictures import open_levels, read_map_info
-
-    levels = open_levels(store)
-    return levels, read_map_info(levels[0])
 
 
 @reads_store

@@ -7,21 +7,16 @@ from typing import Annotated
 import typer
 
 from pipeline.cli.options import CommandError, IslandOpt, OutOpt, SchemeOpt, StoreArg
-from pipeline.cli.pictures import (
-    colour_scale,
-    default_out,
-    open_store_map,
-    reads_store,
-    write_renders,
-)
+from pipeline.cli.pictures import write_renders
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import say_cluster_started
+from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store
 from pipeline.compute import RunSummary, cluster_client, run_job
 from pipeline.config import Cluster, Job, load_job
 from pipeline.locations import location_name, sibling
 from pipeline.store import saved_job
 
-__all__ = ["COMMANDS", "zoom"]
+__all__ = ["COMMANDS", "cluster_for", "zoom"]
 
 
 @reads_store
@@ -82,19 +77,19 @@ def _zoom_job(job: Job, name: str, resolution: int) -> Job:
     return load_job(config)
 
 
-def _run_zoom(job: Job, workers: int | None) -> RunSummary:
-    """Run a job on the job's scheduler, a LocalCluster of `workers`, or here (workers 0).
-
-    Without --workers the job's cluster settings decide; a job without any computes here.
-    """
+def cluster_for(job: Job, workers: int | None) -> Cluster:
+    """--workers, else the job's scheduler, else its LocalCluster size (none: here)."""
     if workers is not None:
-        cluster = Cluster(workers=workers)
-    elif job.cluster.scheduler is not None:
-        cluster = job.cluster
-    else:
-        cluster = Cluster(workers=job.cluster.workers or 0)
+        return Cluster(workers=workers)
+    if job.cluster.scheduler is not None or job.cluster.scheduler_file is not None:
+        return job.cluster
+    return Cluster(workers=job.cluster.workers or 0)
+
+
+def _run_zoom(job: Job, workers: int | None) -> RunSummary:
+    """Run a job on the job's scheduler, a LocalCluster of `workers`, or here (workers 0)."""
     with (
-        cluster_client(cluster, started=say_cluster_started) as client,
+        cluster_client(cluster_for(job, workers), started=say_cluster_started) as client,
         JobProgress(location_name(job.store), console=console) as progress,
     ):
         return run_job(job, client=client, progress=progress)

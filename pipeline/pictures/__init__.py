@@ -13,9 +13,11 @@ from pipeline.pictures.geometry import (
     Window,
     WindowError,
     cell_edges,
+    cells_in,
     cells_window,
     fit_size,
     window_cells,
+    zoom_windows,
 )
 from pipeline.pictures.images import captioned, write_gif, write_png
 from pipeline.pictures.legend import write_legend
@@ -36,6 +38,7 @@ __all__ = [
     "aggregate_map",
     "captioned",
     "cell_edges",
+    "cells_in",
     "cells_window",
     "choose_level",
     "evolution_frames",
@@ -57,4 +60,5 @@ __all__ = [
     "write_png",
     "write_pyramid",
     "write_tiles",
+    "zoom_windows",
 ]

@@ -25,6 +25,7 @@ __all__ = [
     "fit_size",
     "overlapping_cells",
     "window_cells",
+    "zoom_windows",
 ]
 
 
@@ -113,3 +114,22 @@ def overlapping_cells(array: xr.DataArray, window: Window) -> xr.DataArray:
             raise WindowError(f"the window {window} does not overlap the map")
         picks[dim] = slice(inside[0], inside[-1] + 1)
     return array.isel(picks)
+
+
+def zoom_windows(
+    extent: Window, centre: tuple[float, float], depth: float, frames: int
+) -> list[Window]:
+    """Windows of a continuous zoom: the whole extent, shrinking by `depth` in all, geometrically.
+
+    Frame k spans extent / depth**(k / (frames - 1)) around `centre` (rad), shifted where needed
+    to stay inside the extent; the aspect ratio is the extent's.
+    """
+    (a, b), (c, d) = extent.theta1, extent.theta2
+    windows = []
+    for k in range(frames):
+        scale = depth ** (-k / (frames - 1)) if frames > 1 else 1.0
+        half1, half2 = (b - a) * scale / 2, (d - c) * scale / 2
+        mid1 = min(max(centre[0], a + half1), b - half1)
+        mid2 = min(max(centre[1], c + half2), d - half2)
+        windows.append(Window((mid1 - half1, mid1 + half1), (mid2 - half2, mid2 + half2)))
+    return windows

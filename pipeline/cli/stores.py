@@ -1,0 +1,67 @@
+"""How the picture commands open a store and name what they write."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pipeline.cli.options import CommandError, store_option
+from pipeline.locations import Location, location_name
+from pipeline.store import damaged_reads
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+    from pipeline.pictures import ColourScale, MapInfo
+
+__all__ = ["colour_scale", "default_out", "open_store_map", "reads_store", "stem"]
+
+
+def reads_store(command: Callable[..., None]) -> Callable[..., None]:
+    """A picture command whose undecodable chunks are StoreDamaged (exit 3), naming its store."""
+
+    @functools.wraps(command)
+    def run(store: str, *args: Any, **kwargs: Any) -> None:
+        with damaged_reads(str(store)):
+            command(store, *args, **kwargs)
+
+    return run
+
+
+def colour_scale(
+    info: MapInfo, scheme: str, cmap: str, span: tuple[float, float] | None
+) -> ColourScale:
+    """The map's colour scale for the options, or CommandError naming the bad one."""
+    from pipeline.pictures import SCHEMES
+
+    if scheme not in SCHEMES:
+        raise CommandError(f"--scheme: expected one of {', '.join(SCHEMES)}, got {scheme!r}")
+    if span is not None and None in span:  # typer gives (None, None) for an absent tuple
+        span = None
+    try:
+        return info.colour_scale(scheme, cmap, span)
+    except ValueError as exc:  # "cmap: ..." or "span: ...": name the option
+        raise CommandError(f"--{exc}") from None
+
+
+def default_out(store: Location | str, out: Path | None) -> Path:
+    """--out, else renders/ beside a local store (in the current folder for an object store)."""
+    if out is not None:
+        return out
+    location = store_option(str(store), "STORE")
+    return location.parent / "renders" if isinstance(location, Path) else Path("renders")
+
+
+def stem(store: Location | str) -> str:
+    """The store's name without `.zarr`: the stem of its image names."""
+    return location_name(store_option(str(store), "STORE")).removesuffix(".zarr")
+
+
+def open_store_map(store: Location | str) -> tuple[list[xr.Dataset], MapInfo]:
+    """The store's pyramid levels (level 0 first) and what its job says."""
+    from pipeline.pictures import open_levels, read_map_info
+
+    levels = open_levels(store)
+    return levels, read_map_info(levels[0])
