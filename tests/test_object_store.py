@@ -92,7 +92,7 @@ def test_pictures_and_zoom_work_on_s3(
         assert (remote / picture).read_bytes() == (local / name).read_bytes()
     assert main(["pyramid", url, "--tiles", "--out", str(remote)]) == 0
     assert main(["evolution", url, "--frames", "3", "--out", str(remote)]) == 0
-    assert (remote / "seed-evolution-log.gif").is_file()
+    assert (remote / "seed-evolution-log.mp4").is_file()
     assert main(["zoom", url, "bud", "--resolution", "12", "--out", str(remote)]) == 0
     assert any(key.startswith("seed-bud-12.zarr/status/c/") for key in s3.objects())
     assert list(remote.glob("seed-bud-12-log-12x10.png"))
