@@ -8,6 +8,7 @@ from pathlib import Path
 import av
 import numpy as np
 import pytest
+from conftest import chunk_bytes
 from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -77,13 +78,13 @@ def test_a_zoom_video_computes_the_frames_the_map_cannot_give_and_resumes(
     )
     frame_stores = sorted((tmp_path / "map-bud-video").glob("frame-*.zarr"))
     assert [p.name for p in frame_stores] == [f"frame-{k:04d}.zarr" for k in (2, 3, 4, 5)]
-    # Stopped mid-way (a frame lost a tile): only that is computed again, the video the same.
+    # Stopped mid-way (a frame lost a tile): only that is computed again, to the same bytes.
+    before = {path.name: chunk_bytes(path) for path in frame_stores}
     (frame_stores[1] / "status" / "c" / "0" / "0").unlink()
     assert main([*argv, "--out", str(tmp_path / "again"), "--workers", "0"]) == 0
     assert "(3 of them already in their stores)" in capsys.readouterr().out
-    again = _frames(tmp_path / "again" / "map-bud-zoom.mp4")
-    # The same pictures (the encoder may round a few pixels differently from run to run).
-    assert max(np.abs(a.astype(int) - b).mean() for a, b in zip(frames, again, strict=True)) < 1
+    assert {path.name: chunk_bytes(path) for path in frame_stores} == before
+    assert len(_frames(tmp_path / "again" / "map-bud-zoom.mp4")) == 6
 
 
 @pytest.mark.parametrize(
