@@ -17,7 +17,16 @@ from pipeline.pictures import open_map, read_map_info, shade_times
 from pipeline.pictures.colours import PENDING_RGBA
 
 runner = CliRunner()
-COMMANDS = ["render", "pyramid", "zoom", "energetics", "perturbation", "evolution"]
+COMMANDS = [
+    "render",
+    "pyramid",
+    "zoom",
+    "zoom-video",
+    "verify",
+    "energetics",
+    "perturbation",
+    "evolution",
+]
 
 
 def invoke(*args: str):
