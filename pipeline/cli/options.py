@@ -23,6 +23,7 @@ __all__ = [
     "SpanOpt",
     "StoreArg",
     "WorkersOpt",
+    "ZoomNameArg",
     "check_video",
     "store_option",
 ]
@@ -52,6 +53,7 @@ WorkersOpt = Annotated[
         help="Worker processes of a local cluster; 0 computes in this process, without dask.",
     ),
 ]
+ZoomNameArg = Annotated[str, typer.Argument(help="A zoom window named in the store's job.")]
 StoreArg = Annotated[
     str, typer.Argument(help="A dpfractal store: a folder, or an s3:// (gs://, az://) URL.")
 ]

@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.options import CommandError, FpsOpt, OutOpt, SchemeOpt, StoreArg
+from pipeline.cli.options import CommandError, FpsOpt, OutOpt, SchemeOpt, StoreArg, ZoomNameArg
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import say_cluster_started
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store, stem
@@ -54,7 +54,7 @@ def _frame_job(job: Job, window: object, width: int, height: int, path: str) -> 
 @reads_store
 def zoom_video(
     store: StoreArg,
-    name: Annotated[str, typer.Argument(help="A zoom window named in the store's job.")],
+    name: ZoomNameArg,
     frames: Annotated[int, typer.Option(help="Frames of the video (at least 2).")] = 60,
     depth: Annotated[
         float, typer.Option(help="Zoom factor from the first frame to the last.")

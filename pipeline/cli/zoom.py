@@ -6,7 +6,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline.cli.options import CommandError, IslandOpt, OutOpt, SchemeOpt, StoreArg
+from pipeline.cli.options import CommandError, IslandOpt, OutOpt, SchemeOpt, StoreArg, ZoomNameArg
 from pipeline.cli.pictures import write_renders
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import say_cluster_started
@@ -22,7 +22,7 @@ __all__ = ["COMMANDS", "cluster_for", "zoom"]
 @reads_store
 def zoom(
     store: StoreArg,
-    name: Annotated[str, typer.Argument(help="A zoom window named in the store's job.")],
+    name: ZoomNameArg,
     resolution: Annotated[int, typer.Option(help="Cells along θ1 of the new map.")] = 512,
     workers: Annotated[
         int | None,
