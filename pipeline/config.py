@@ -31,7 +31,7 @@ from pydantic import (
 
 import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
-from pipeline.config_file import read_config_file
+from pipeline.config_file import read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
 
@@ -200,7 +200,7 @@ class Job(_Model):
     grid: Grid
     integrator: Integrator = Integrator()
     store: Path | str
-    store_options: dict[str, StoreOption] = {}
+    store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
     cluster: Cluster = Cluster(workers=2)
     zooms: dict[str, Zoom] = {}
 
@@ -284,14 +284,7 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
         folder = Path(base_dir) if base_dir is not None else path.parent
     if not isinstance(data, Mapping):
         raise ConfigError("config: must be a mapping of sections (physics, flip, grid, ...)")
-    data = dict(data)
-    if isinstance(data.get("store"), str | Path):
-        try:
-            data["store"] = parse_location(data["store"], folder)
-        except ValueError as exc:
-            raise ConfigError(f"store: {exc}") from None
-    elif "store" in data:
-        raise ConfigError("store: must be a non-empty path or URL")
+    data = resolve_paths(dict(data), folder)
     try:
         return Job.model_validate(data)
     except ValidationError as exc:

@@ -10,8 +10,9 @@ from typing import Any
 import yaml
 
 from pipeline.errors import ConfigError
+from pipeline.locations import parse_location
 
-__all__ = ["MAX_BYTES", "MAX_DEPTH", "MAX_NODES", "read_config_file"]
+__all__ = ["MAX_BYTES", "MAX_DEPTH", "MAX_NODES", "read_config_file", "resolve_paths"]
 
 # A job is a few hundred bytes; these bound what a mistaken path (a store, a log) or a crafted
 # file (YAML aliases: a list that holds itself, "billion laughs") can cost.
@@ -67,3 +68,21 @@ def _check_size(path: Path, data: Any) -> None:
             stack += [(value, depth + 1) for value in item.values()]
         elif isinstance(item, list):
             stack += [(value, depth + 1) for value in item]
+
+
+def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """The config with its paths made absolute: the store (or its URL kept) and the scheduler
+    file, `~` expanded and relative to the config's own folder.
+    """
+    cluster = data.get("cluster")
+    if isinstance(cluster, dict) and isinstance(cluster.get("scheduler_file"), str):
+        path = Path(cluster["scheduler_file"]).expanduser()
+        data["cluster"] = cluster | {"scheduler_file": str(folder / path)}
+    if isinstance(data.get("store"), str | Path):
+        try:
+            data["store"] = parse_location(data["store"], folder)
+        except ValueError as exc:
+            raise ConfigError(f"store: {exc}") from None
+    elif "store" in data:
+        raise ConfigError("store: must be a non-empty path or URL")
+    return data

@@ -21,7 +21,18 @@ __all__ = [
 # The object stores dpfractal reaches through obstore (S3 is the one tested).
 OBJECT_SCHEMES = ("s3", "gs", "az")
 # store_options whose names hold one of these are credentials: never saved, printed or logged.
-SECRET_WORDS = ("secret", "token", "password", "access_key", "key_id", "account_key", "sas")
+SECRET_WORDS = (
+    "secret",
+    "token",
+    "password",
+    "access_key",
+    "key_id",
+    "account_key",
+    "master_key",
+    "encryption_key",
+    "customer_key",
+    "sas",
+)
 
 Location = Path | str  # a local folder (absolute) or an object-store URL
 
@@ -39,12 +50,15 @@ def parse_location(text: str | Path, base: Path | None = None) -> Location:
         return (base or Path.cwd()).joinpath(text).resolve()
     parts = urlsplit(text)
     scheme = parts.scheme.lower()
+    shown = f"{parts.scheme}://{parts.hostname or ''}/…"  # never the userinfo of the URL
     if scheme == "file":
+        if parts.netloc not in ("", "localhost"):
+            raise ValueError(f"{shown}: a file:// URL names no host (write file:///PATH)")
         return Path(parts.path).resolve()
     if scheme not in OBJECT_SCHEMES:
         known = ", ".join(f"{s}://" for s in OBJECT_SCHEMES)
         raise ValueError(
-            f"{text}: unsupported URL scheme {parts.scheme!r} (use a local path, file://, {known})"
+            f"{shown}: unsupported URL scheme {parts.scheme!r} (use a local path, file://, {known})"
         )
     if not parts.netloc:
         raise ValueError(f"{text}: no bucket in the URL (write {scheme}://BUCKET/PATH)")
@@ -52,7 +66,9 @@ def parse_location(text: str | Path, base: Path | None = None) -> Location:
         where = f"{scheme}://{parts.hostname}/…"
         raise ValueError(f"{where}: put credentials in store_options, not in the URL")
     path = parts.path.strip("/")
-    return f"{scheme}://{parts.netloc}" + (f"/{path}" if path else "")
+    if not path:  # its lease and its zoom stores live beside it: a store needs a folder
+        raise ValueError(f"{text}: a store needs a path inside the bucket ({scheme}://BUCKET/PATH)")
+    return f"{scheme}://{parts.netloc}/{path}"
 
 
 def location_name(location: Location) -> str:
@@ -86,8 +102,12 @@ SECRET_ENVIRONMENT = (
     "AWS_SECRET_ACCESS_KEY",
     "AWS_ACCESS_KEY_ID",
     "AWS_SESSION_TOKEN",
+    "AWS_SSE_CUSTOMER_KEY_BASE64",
     "AZURE_STORAGE_ACCOUNT_KEY",
+    "AZURE_STORAGE_ACCESS_KEY",
+    "AZURE_STORAGE_MASTER_KEY",
     "AZURE_STORAGE_SAS_KEY",
+    "AZURE_CLIENT_SECRET",
     "GOOGLE_SERVICE_ACCOUNT_KEY",
 )
 

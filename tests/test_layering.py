@@ -24,7 +24,7 @@ WINGS: dict[str, set[str]] = {
     "errors": set(),
     "angles": set(),
     "locations": set(),
-    "config_file": {"errors"},
+    "config_file": {"errors", "locations"},
     "config": {"errors", "angles", "locations", "config_file"},
     "tiling": CORE,
     "metrics": CORE | {"tiling"},

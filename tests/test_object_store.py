@@ -151,6 +151,28 @@ def test_the_lease_lock_lets_exactly_one_driver_in(s3: S3) -> None:
     assert sorted(wins) == [False] * 5 + [True]
 
 
+@pytest.mark.parametrize("lease", [b"{torn", b"[]", b'{"expires": "soon"}'])
+def test_a_torn_or_foreign_lease_is_taken_over(s3: S3, lease: bytes) -> None:
+    store = s3.store("torn.zarr.lock")
+    obstore.put(store, LOCK_KEY, lease, mode="create")
+    backend = open_store(s3.url("torn.zarr"))
+    with backend.lock(wait_s=0):
+        assert backend.locked()
+    assert not backend.locked()  # released: written expired, on its ETag
+
+
+def test_store_options_with_numbers_and_a_missing_scheduler_file_are_one_line(
+    s3: S3, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url = s3.url("numbers.zarr")
+    assert main(["run", str(_config(tmp_path, url, store_options={"region": 5}))]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+    cluster = {"workers": None, "scheduler_file": "~/no/such/scheduler.json"}
+    assert main(["run", str(_config(tmp_path, url, "sf", cluster=cluster))]) == 1
+    err = capsys.readouterr().err
+    assert "no scheduler file at" in err and "~" not in err and len(err.strip().splitlines()) == 1
+
+
 def test_an_expired_lease_is_taken_over_by_exactly_one(s3: S3) -> None:
     # A driver killed by SIGKILL leaves its lease behind; once expired, one taker wins the CAS.
     store = s3.store("dead.zarr.lock")

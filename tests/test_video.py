@@ -76,7 +76,7 @@ def test_a_zoom_video_computes_the_frames_the_map_cannot_give_and_resumes(
     assert all(
         np.abs(a.astype(int) - b).mean() > 0.5 for a, b in zip(frames, frames[1:], strict=False)
     )
-    frame_stores = sorted((tmp_path / "map-bud-video").glob("frame-*.zarr"))
+    frame_stores = sorted((tmp_path / "map-bud-video-24x24-depth10-6frames").glob("frame-*.zarr"))
     assert [p.name for p in frame_stores] == [f"frame-{k:04d}.zarr" for k in (2, 3, 4, 5)]
     # Stopped mid-way (a frame lost a tile): only that is computed again, to the same bytes.
     before = {path.name: chunk_bytes(path) for path in frame_stores}
@@ -106,4 +106,4 @@ def test_bad_zoom_videos_are_one_line_exit_2_and_write_nothing(
     )
     assert result.exit_code == 2, result.output
     assert message in result.output and "Traceback" not in result.output
-    assert not (tmp_path / "o").exists() and not (tmp_path / "map-bud-video").exists()
+    assert not (tmp_path / "o").exists() and not list(tmp_path.glob("map-bud-video*"))

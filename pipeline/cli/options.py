@@ -59,7 +59,11 @@ StoreArg = Annotated[
 ]
 OutOpt = Annotated[
     Path | None,
-    typer.Option("--out", "-o", help="Folder for the images (default: renders/ beside the store)."),
+    typer.Option(
+        "--out",
+        "-o",
+        help="Folder for the images (default: renders/ beside a local store; ./renders for a URL).",
+    ),
 ]
 SchemeOpt = Annotated[
     str,

@@ -103,7 +103,9 @@ def zoom_video(
         cols = cells_in(levels[0]["theta1"].values, *window.theta1)
         rows = cells_in(levels[0]["theta2"].values, *window.theta2)
         if cols < width or rows < height:  # the stored map is too coarse here
-            path = sibling(job.store, f"{base}-{name}-video/frame-{k:04d}.zarr")
+            # The folder names the video's settings: another --size or --depth is another video.
+            folder = f"{base}-{name}-video-{width}x{height}-depth{depth:g}-{frames}frames"
+            path = sibling(job.store, f"{folder}/frame-{k:04d}.zarr")
             computed[k] = _frame_job(job, window, width, height, str(path))
     pending = [plan_job(frame_job)[2] for frame_job in computed.values()]
     console.print(

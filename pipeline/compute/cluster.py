@@ -125,6 +125,9 @@ def cluster_client(
     with quiet_dask():
         if cluster.scheduler is not None or cluster.scheduler_file is not None:
             where = cluster.scheduler or f"the address in {cluster.scheduler_file}"
+            if cluster.scheduler_file is not None and not cluster.scheduler_file.is_file():
+                # distributed would wait for the file forever
+                raise ClusterUnreachable(f"no scheduler file at {cluster.scheduler_file}")
             try:
                 if cluster.scheduler is not None:
                     client = Client(cluster.scheduler, timeout=CONNECT_TIMEOUT_S)

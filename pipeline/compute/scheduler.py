@@ -191,7 +191,7 @@ def submit_job(job: Job, client: Client, scheduler: str) -> int:
         prepare_store(job, kernels.KERNEL_VERSION)
         _, _, tasks = plan_job(job)
         write_record(
-            job.store,
+            job_store(job),
             "submitted",
             {
                 "scheduler": scheduler,

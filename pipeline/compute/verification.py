@@ -183,7 +183,7 @@ def record_verification(job: Job, report: VerifyReport) -> None:
     """Keep the outcome in the store, for `dpfractal status` (call with the store's lock held)."""
     advanced = report.map_last_advanced
     write_record(
-        job.store,
+        job_store(job),
         "verified",
         {
             "at": datetime.now(UTC).isoformat(timespec="seconds"),

@@ -10,6 +10,7 @@ which `status` and resume depend on. Notebooks still open the store with
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import json
 import logging
@@ -65,6 +66,10 @@ _CLIENT_DEFAULTS = {"connect_timeout": timedelta(seconds=5), "timeout": timedelt
 _RETRIES = {"max_retries": 3, "retry_timeout": timedelta(seconds=20)}
 
 
+def _text(value: Any) -> Any:
+    return value if isinstance(value, bool | str) else str(value)
+
+
 @dataclass(frozen=True)
 class ObjectBackend:
     """One job's store under an object-store URL; `options` are obstore's config keys."""
@@ -78,17 +83,18 @@ class ObjectBackend:
 
     def _store(self, url: str | None = None) -> Any:
         options = dict(self.options)
-        client = _CLIENT_DEFAULTS | {k: v for k, v in options.items() if k in _CLIENT_KEYS}
+        client = _CLIENT_DEFAULTS | {k: _text(v) for k, v in options.items() if k in _CLIENT_KEYS}
         # Client options given here replace obstore's own reading of the environment, so the
         # one that S3 emulators need (plain HTTP) is read from it as obstore would.
         if "allow_http" not in client and os.environ.get("AWS_ALLOW_HTTP", "").lower() == "true":
             client["allow_http"] = True
-        config = {k: v for k, v in options.items() if k not in _CLIENT_KEYS}
+        # obstore takes strings (and booleans) for its keys: `timeout: 30` means "30" seconds.
+        config = {k: _text(v) for k, v in options.items() if k not in _CLIENT_KEYS}
         try:
             return obstore.store.from_url(
                 url or self.url, config=config or None, client_options=client, retry_config=_RETRIES
             )
-        except (BaseError, OSError, ValueError) as exc:
+        except (BaseError, OSError, ValueError, TypeError) as exc:
             raise StoreError(
                 f"{self.url}: cannot use the store options ({self.explain(exc)})"
             ) from None
@@ -203,20 +209,15 @@ class ObjectBackend:
             holder = json.loads(bytes(obstore.get(self._lock_store(), LOCK_KEY).bytes()))
         except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
             return False
-        except (BaseError, ValueError):
+        except (BaseError, OSError, ValueError):
             return True  # unreadable: assume a driver, rather than two
-        return float(holder.get("expires", 0)) > time.time()
+        return isinstance(holder, dict) and float(holder.get("expires", 0) or 0) > time.time()
 
 
-def _lease(token: str) -> bytes:
-    return json.dumps(
-        {
-            "owner": token,
-            "host": socket.gethostname(),
-            "pid": os.getpid(),
-            "expires": time.time() + lease_s(),
-        }
-    ).encode()
+def _lease(token: str, expires: float | None = None) -> bytes:
+    holder = {"owner": token, "host": socket.gethostname(), "pid": os.getpid()}
+    holder["expires"] = time.time() + lease_s() if expires is None else expires
+    return json.dumps(holder).encode()
 
 
 def _take(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
@@ -227,29 +228,41 @@ def _take(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
         pass
     try:
         current = obstore.get(store, LOCK_KEY)
-        holder = json.loads(bytes(current.bytes()))
-        tag = current.meta["e_tag"]
+        tag = current.meta["e_tag"]  # first: a torn lease is still replaced on its ETag
+        raw = bytes(current.bytes())
     except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
         return None, {}  # released just now: try again
+    try:
+        holder = json.loads(raw)
     except ValueError:
-        holder, tag = {}, None  # a torn or foreign lease object: take it over if it is old
-    if float(holder.get("expires", 0)) > time.time():
+        holder = {}
+    if not isinstance(holder, dict):
+        holder = {}  # a torn or foreign lease object: expired, so taken over
+    try:
+        expires = float(holder.get("expires", 0))
+    except (TypeError, ValueError):
+        expires = 0.0
+    if expires > time.time():
         return None, holder
     try:
-        mode = {"e_tag": tag} if tag else "create"
-        return obstore.put(store, LOCK_KEY, _lease(token), mode=mode)["e_tag"], {}
+        return obstore.put(store, LOCK_KEY, _lease(token), mode={"e_tag": tag})["e_tag"], {}
     except (PreconditionError, AlreadyExistsError):
         return None, holder  # another driver took the expired lease first
 
 
 class _Renewal(threading.Thread):
-    """Renews a held lease every third of its lifetime by compare-and-swap; deletes it when
-    stopped."""
+    """Renews a held lease every third of its lifetime by compare-and-swap.
+
+    A lease lost (taken over, or not renewed for most of its lifetime) interrupts the driver,
+    so that two drivers never write at once; stopping releases it by writing it expired, on its
+    ETag, so that a lease another driver took meanwhile is never touched.
+    """
 
     def __init__(self, store: Any, token: str, tag: str) -> None:
         super().__init__(name="dpfractal-lease", daemon=True)
         self._store, self._token, self._tag = store, token, tag
         self._stopping = threading.Event()
+        self._renewed = time.monotonic()
 
     def run(self) -> None:
         while not self._stopping.wait(lease_s() / 3):
@@ -257,17 +270,23 @@ class _Renewal(threading.Thread):
                 self._tag = obstore.put(
                     self._store, LOCK_KEY, _lease(self._token), mode={"e_tag": self._tag}
                 )["e_tag"]
+                self._renewed = time.monotonic()
+                continue
             except PreconditionError:
-                logger.error("the store's lease was taken over by another driver")
-                return
+                logger.error("the store's lease was taken over by another driver; stopping")
             except (BaseError, OSError) as exc:  # a passing network error: try at the next turn
-                logger.warning("could not renew the store's lease (%s)", type(exc).__name__)
+                if time.monotonic() - self._renewed < 0.8 * lease_s():
+                    logger.warning("could not renew the store's lease (%s)", type(exc).__name__)
+                    continue
+                logger.error("the store's lease could not be renewed in time; stopping")
+            if not self._stopping.is_set():
+                _thread.interrupt_main()  # the driver stops, keeping its finished tiles
+            return
 
     def stop(self) -> None:
         self._stopping.set()
         self.join()
         try:
-            if obstore.head(self._store, LOCK_KEY)["e_tag"] == self._tag:
-                obstore.delete(self._store, LOCK_KEY)
-        except BaseError:
-            pass  # gone already, or unreachable: it expires by itself
+            obstore.put(self._store, LOCK_KEY, _lease(self._token, 0.0), mode={"e_tag": self._tag})
+        except (BaseError, OSError):
+            pass  # taken over, gone or unreachable: it expires by itself
