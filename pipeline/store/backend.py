@@ -125,13 +125,8 @@ class LocalBackend:
                 entry.unlink()
 
     def newest_write(self, prefix: str) -> datetime | None:
-        newest = None
-        for folder, _, files in os.walk(self.path / prefix):
-            for name in files:
-                if not name.endswith(".partial"):  # leftovers of a killed writer
-                    mtime = os.stat(os.path.join(folder, name)).st_mtime
-                    newest = mtime if newest is None else max(newest, mtime)
-        return None if newest is None else datetime.fromtimestamp(newest).astimezone()
+        times = [os.stat(self.path / key).st_mtime for key in self.keys(prefix)]
+        return datetime.fromtimestamp(max(times)).astimezone() if times else None
 
     @contextlib.contextmanager
     def lock(self, wait_s: float) -> Iterator[None]:

@@ -125,13 +125,19 @@ class ObjectBackend:
         except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
             raise StoreError(f"{self.url}: cannot read {key} ({self.explain(exc)})") from None
 
+    def _listing(self, prefix: str | None = None) -> list[dict[str, Any]]:
+        """The metadata of every object under `prefix` (all, for None): one paged listing."""
+        where = None if prefix is None else prefix.rstrip("/") + "/"
+        try:
+            pages = obstore.list(self._store(), prefix=where, chunk_size=1000)
+            return [meta for page in pages for meta in page]
+        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
+            what = "the store" if prefix is None else prefix
+            raise StoreError(f"{self.url}: cannot list {what} ({self.explain(exc)})") from None
+
     def keys(self, prefix: str) -> list[str]:
         """Every object key under `prefix` (one listing, paged by the service)."""
-        try:
-            pages = obstore.list(self._store(), prefix=prefix.rstrip("/") + "/", chunk_size=1000)
-            return [meta["path"] for page in pages for meta in page]
-        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
-            raise StoreError(f"{self.url}: cannot list {prefix} ({self.explain(exc)})") from None
+        return [meta["path"] for meta in self._listing(prefix)]
 
     def exists(self) -> bool:
         try:
@@ -154,16 +160,12 @@ class ObjectBackend:
 
     def clear(self) -> None:
         store = self._store()
-        keys = [meta["path"] for page in obstore.list(store, chunk_size=1000) for meta in page]
+        keys = [meta["path"] for meta in self._listing()]
         for start in range(0, len(keys), 1000):
             obstore.delete(store, keys[start : start + 1000])
 
     def newest_write(self, prefix: str) -> datetime | None:
-        try:
-            pages = obstore.list(self._store(), prefix=prefix.rstrip("/") + "/", chunk_size=1000)
-            times = [meta["last_modified"] for page in pages for meta in page]
-        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
-            raise StoreError(f"{self.url}: cannot list {prefix} ({self.explain(exc)})") from None
+        times = [meta["last_modified"] for meta in self._listing(prefix)]
         return max(times).astimezone() if times else None
 
     @contextlib.contextmanager

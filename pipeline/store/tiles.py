@@ -74,7 +74,7 @@ def read_tile(
     errors: dict[str, str] = {}
     # The done marker first: a writer puts it last, so whatever the marker says is done has
     # its data in place by the time the other arrays are read.
-    for spec in sorted(arrays, key=lambda spec: spec.name != DONE_ARRAY):
+    for spec in _marker_first(arrays):
         try:
             array = zarr.open_array(root, path=spec.name, mode="r")
             values[spec.name] = np.asarray(array[tile.rows, tile.cols])
@@ -94,7 +94,12 @@ def clear_tiles(
     chunks), and no old chunk is read, so a chunk that no longer decodes is cleared too.
     """
     root = open_store(location).zarr_root()
-    for spec in sorted(arrays, key=lambda spec: spec.name != DONE_ARRAY):
+    for spec in _marker_first(arrays):
         array = zarr.open_array(root, path=spec.name, mode="r+")
         for tile in tiles:
             array[tile.rows, tile.cols] = np.full(tile.shape, spec.fill_value, dtype=spec.dtype)
+
+
+def _marker_first(arrays: Sequence[ArraySpec]) -> list[ArraySpec]:
+    # The reverse of the write order's end: reads and clears go through the done marker first.
+    return sorted(arrays, key=lambda spec: spec.name != DONE_ARRAY)
