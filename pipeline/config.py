@@ -43,6 +43,7 @@ __all__ = [
     "Grid",
     "Integrator",
     "Job",
+    "MetricName",
     "Physics",
     "Zoom",
     "load_job",
@@ -186,6 +187,19 @@ class Zoom(_Model):
 StoreOption = StrictStr | StrictBool | StrictInt | StrictFloat
 
 
+# The per-cell quantities a job can store (pipeline/metrics/selection.py has their Metrics).
+MetricName = Literal["flip_time"]
+DEFAULT_METRICS: tuple[str, ...] = ("flip_time",)
+
+
+def _check_metrics(names: tuple[str, ...]) -> tuple[str, ...]:
+    if "flip_time" not in names:
+        raise ValueError("must include flip_time (its status array marks cells done)")
+    if len(set(names)) != len(names):
+        raise ValueError(f"names a metric twice: {list(names)}")
+    return names
+
+
 class Job(_Model):
     """One map to compute.
 
@@ -199,6 +213,7 @@ class Job(_Model):
     flip: Flip
     grid: Grid
     integrator: Integrator = Integrator()
+    metrics: Annotated[tuple[MetricName, ...], AfterValidator(_check_metrics)] = DEFAULT_METRICS
     store: Path | str
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
     cluster: Cluster = Cluster(workers=2)
@@ -233,7 +248,11 @@ class Job(_Model):
             # The tolerances actually used, so a change of the kernel's defaults is a change
             # of the result (a store made with other defaults is not resumed).
             "integrator": self.integrator.effective(self.flip.pendulum),
-        }
+        } | self._metrics_spec()
+
+    def _metrics_spec(self) -> dict[str, Any]:
+        # Left out for the default, so a flip-time-only job keeps the hash it always had.
+        return {} if self.metrics == DEFAULT_METRICS else {"metrics": sorted(self.metrics)}
 
     def result_hash(self) -> str:
         """sha256 of the canonical JSON of `result_spec()`."""

@@ -160,3 +160,12 @@ def test_bad_config_message(path: Path) -> None:
     with pytest.raises(ConfigError) as error:
         load_job(path)
     assert expected_message(path) in str(error.value)
+
+
+def test_metrics_default_to_flip_time_and_leave_the_hash_as_it_was(tmp_path: Path) -> None:
+    implicit = load_job(tiny_config(tmp_path / "a.zarr"))
+    explicit = load_job(tiny_config(tmp_path / "a.zarr") | {"metrics": ["flip_time"]})
+    assert implicit.metrics == explicit.metrics == ("flip_time",)
+    # A flip-time-only job hashes what it hashed before jobs could choose metrics.
+    assert "metrics" not in implicit.result_spec()
+    assert implicit.result_hash() == explicit.result_hash()

@@ -114,3 +114,15 @@ def test_a_flip_just_before_t_max_may_round_up_in_float32(tmp_path: Path) -> Non
     assert FLIP_TIME.check(job, theta1, theta2, values) == [
         "1 flipped cells without a flip time in [0, t_max]"
     ]
+
+
+def test_every_metric_name_a_job_may_give_has_a_metric(tmp_path: Path) -> None:
+    from typing import get_args
+
+    from pipeline.config import MetricName
+
+    for name in get_args(MetricName):
+        names = list(dict.fromkeys(["flip_time", name]))
+        job = load_job(tiny_config(tmp_path / "s.zarr") | {"metrics": names})
+        assert name in [metric.name for metric in job_metrics(job)]
+        assert write_order(job_metrics(job))[-1].name == DONE_ARRAY

@@ -1,4 +1,4 @@
-"""Which metrics a job's store holds."""
+"""Which metrics a job's store holds: the job's `metrics` names, looked up here."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ from pipeline.metrics.flip_time import FLIP_TIME
 
 __all__ = ["job_metrics"]
 
+# One entry per name of `pipeline.config.MetricName`; tests/test_metrics.py checks they match.
+_BY_NAME: dict[str, Metric] = {"flip_time": FLIP_TIME}
+
 
 def job_metrics(job: Job) -> tuple[Metric, ...]:
-    """The metrics of a job's store, in order (today every job stores flip time and status)."""
-    del job  # the job chooses among them once there is more than one
-    return (FLIP_TIME,)
+    """The metrics of a job's store, in the job's order (`write_order` puts status last)."""
+    return tuple(_BY_NAME[name] for name in job.metrics)

@@ -1,0 +1,6 @@
+# expect: metrics: names a metric twice: ['flip_time', 'flip_time']
+physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
+flip: {t_max: 3.0}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+metrics: [flip_time, flip_time]
+store: out.zarr
