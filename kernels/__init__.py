@@ -8,7 +8,8 @@ The physics travels as one frozen `Pendulum`; the flip rule as keywords.
     dynamics     `Pendulum`, its coefficients, the equations of motion, energy
     integrators  one Dormand-Prince 5(4) step on scalars, its dense output
     flip_core    the jitted SIMD-lane flip-time loop
-    flips        the flip rule, the island, default tolerances, `flip_times`
+    flips        the flip rule, the island, default tolerances, `flip_times`,
+                 `continue_flips` (exact horizon extension)
     starts       validated starts, mirror representatives
     trajectory   `simulate`: states at given times
 """
@@ -18,8 +19,10 @@ from .jit import prefer_full_width
 prefer_full_width()
 
 from .dynamics import MODELS, Pendulum, energy  # noqa: E402
+from .flip_core import STATE_FIELDS  # noqa: E402
 from .flips import (  # noqa: E402
     PENDULUMS,
+    continue_flips,
     default_tolerance,
     flip_times,
     island_margin,
@@ -29,13 +32,17 @@ from .trajectory import simulate  # noqa: E402
 
 # Bump whenever any result can change (a default tolerance, the method, the flip location):
 # stores record it, and a store made by another version is not resumed.
-KERNEL_VERSION = "1.2.0"
+# 2.0.0: the last step is no longer clipped to land on t_max (flips near t_max move by
+# ~1e-10 s), so that a map extends to a later t_max exactly.
+KERNEL_VERSION = "2.0.0"
 
 __all__ = [
     "KERNEL_VERSION",
     "MODELS",
     "PENDULUMS",
     "Pendulum",
+    "STATE_FIELDS",
+    "continue_flips",
     "default_tolerance",
     "energy",
     "flip_times",

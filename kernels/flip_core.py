@@ -3,9 +3,15 @@
 Each of LANES lanes holds one trajectory with its own time and step size. One sweep advances every
 lane by one DP5 step attempt in a single branch-free loop that LLVM vectorizes; a short scalar
 sweep then retires lanes whose pendulum flipped (locating the crossing on the dense output) or
-reached t_max, and refills them at once from the remaining points, so no lane idles on early
-flippers. A lane's arithmetic never mixes with another's, so a point's result does not depend on
-which points share the call (tests/test_flips.py::test_result_is_independent_of_batch).
+whose accepted step reached t_max, and refills them at once from the remaining points, so no lane
+idles on early flippers. A lane's arithmetic never mixes with another's, so a point's result does
+not depend on which points share the call
+(tests/test_flips.py::test_result_is_independent_of_batch).
+
+The last step is not clipped to land on t_max: a flip is decided on the in-step interpolant
+(at or before t_max, or not yet), and a lane that ends keeps the state its last step started
+from. A run to a later t_max from that state (`start`) takes the same steps as one long run, so
+extending a map is exact (tests/test_flips.py::test_continuing_equals_one_long_run).
 """
 
 import numpy as np
@@ -39,6 +45,11 @@ OF2 = 15 * LANES
 EVENT = 16 * LANES
 ENDED = 17 * LANES
 _FIELDS = 18
+
+# The columns of a saved state (`state_out`, `start`): what a lane needs to go on exactly.
+STATE_FIELDS = ("t", "h", "theta1", "theta2", "omega1", "omega2", "alpha1", "alpha2")
+_STATE_OFFSETS = (T, H, P1, P2, Q1, Q2, F1, F2)  # the lane field of each column, in order
+_OLD_OFFSETS = (OT, OH, O1, O2, OQ1, OQ2, OF1, OF2)  # the same at the last step's start
 
 
 @njit(**FLAGS)
@@ -111,11 +122,14 @@ def _near(p0, p1, q0, q1, h, angle):
 
 @njit(nogil=True, **FLAGS)
 def flip_times_core(
-    theta1, theta2, out, coeffs, t_max, watch1, watch2, angle, rtol, atol, h0, h_max
-):
+    theta1, theta2, out, state_out, start, coeffs, t_max, watch1, watch2, angle, rtol, atol, h0,
+    h_max,
+):  # fmt: skip
     """Write into out[i] the first time |theta_k| reaches `angle` (watched k), or inf by t_max.
 
-    theta1, theta2: starting angles in rad (at rest); t_max, h0, h_max in s.
+    theta1, theta2: starting angles in rad (at rest); t_max, h0, h_max in s. state_out[i] gets
+    the state (STATE_FIELDS) at the start of point i's last accepted step. `start`, if it has
+    rows, holds one such state per point to go on from instead of from rest.
     """
     ca, cb, cc, cp, cq = coeffs
     n = theta1.shape[0]
@@ -128,7 +142,7 @@ def flip_times_core(
     active = 0
     for j in range(LANES):
         if taken < n:
-            _load(lane, point, j, taken, theta1, theta2, h0, coeffs)
+            _load(lane, point, j, taken, theta1, theta2, start, h0, coeffs)
             taken += 1
             active += 1
 
@@ -140,9 +154,8 @@ def flip_times_core(
             w1 = lane[Q1 + j]
             w2 = lane[Q2 + j]
             tj = lane[T + j]
-            remaining = t_max - tj
-            last = lane[H + j] >= remaining
-            hs = remaining if last else lane[H + j]
+            hs = lane[H + j]
+            last = tj + hs >= t_max
             n1, n2, m1, m2, g1, g2, err2 = dp5_step(
                 a1, a2, w1, w2, lane[F1 + j], lane[F2 + j], hs, rtol, atol, ca, cb, cc, cp, cq
             )
@@ -170,7 +183,7 @@ def flip_times_core(
             lane[Q2 + j] = m2 if ok else w2
             lane[F1 + j] = g1 if ok else lane[F1 + j]
             lane[F2 + j] = g2 if ok else lane[F2 + j]
-            lane[T + j] = (t_max if last else tj + hs) if ok else tj
+            lane[T + j] = tj + hs if ok else tj
         # Scalar sweep: retire and refill.
         for j in range(LANES):
             i = point[j]
@@ -194,15 +207,18 @@ def flip_times_core(
                     )  # fmt: skip
                     if 0.0 <= s2 < frac:
                         frac = s2
-                if frac <= 1.0:
+                # A crossing past t_max inside the last step is not a flip by t_max.
+                if frac <= 1.0 and lane[OT + j] + frac * h <= t_max:
                     out[i] = lane[OT + j] + frac * h
                     done = True
             if not done and lane[ENDED + j]:
                 out[i] = np.inf
                 done = True
             if done:
+                for k in range(len(_OLD_OFFSETS)):
+                    state_out[i, k] = lane[_OLD_OFFSETS[k] + j]
                 if taken < n:
-                    _load(lane, point, j, taken, theta1, theta2, h0, coeffs)
+                    _load(lane, point, j, taken, theta1, theta2, start, h0, coeffs)
                     taken += 1
                 else:
                     point[j] = -1
@@ -212,8 +228,14 @@ def flip_times_core(
 
 
 @njit(**FLAGS)
-def _load(lane, point, j, i, theta1, theta2, h0, coeffs):
-    # A fresh point in lane j: at rest at its starting angles, time 0, the first trial step.
+def _load(lane, point, j, i, theta1, theta2, start, h0, coeffs):
+    # Point i in lane j: from its saved state if there is one, else at rest at its starting
+    # angles, time 0, the first trial step.
+    point[j] = i
+    if start.shape[0] > 0:
+        for k in range(len(_STATE_OFFSETS)):
+            lane[_STATE_OFFSETS[k] + j] = start[i, k]
+        return
     ca, cb, cc, cp, cq = coeffs
     a1, a2 = accelerations(theta1[i], theta2[i], 0.0, 0.0, ca, cb, cc, cp, cq)
     lane[P1 + j] = theta1[i]
@@ -224,4 +246,3 @@ def _load(lane, point, j, i, theta1, theta2, h0, coeffs):
     lane[F2 + j] = a2
     lane[T + j] = 0.0
     lane[H + j] = h0
-    point[j] = i

@@ -67,10 +67,12 @@ def main() -> None:
     rate = {"kernel (lanes, SIMD, island + mirror skipped)": a.size / t_kernel}
     # The same lanes without the wrapper's shortcuts: every point integrated.
     every = np.empty(a.size)
+    states = np.empty((a.size, len(kernels.STATE_FIELDS)))
+    no_start = np.empty((0, len(kernels.STATE_FIELDS)))
     tau = PHYSICS.time_scale()
     _, t_core = timed(
-        flip_times_core, a, b, every, coeffs, t_max, False, True, angle, rtol, rtol,
-        1e-2 * tau, 0.25 * tau,
+        flip_times_core, a, b, every, states, no_start, coeffs, t_max, False, True, angle, rtol,
+        rtol, 1e-2 * tau, 0.25 * tau,
     )  # fmt: skip
     rate["kernel lanes only (every point integrated)"] = a.size / t_core
 

@@ -68,12 +68,14 @@ def _integrate_every_point(a, b, physics, kw):
     # The lane core on every point: no island shortcut, no mirror de-duplication.
     c = physics.coefficients()
     out = np.empty(a.size)
+    states = np.empty((a.size, len(kernels.STATE_FIELDS)))
+    no_start = np.empty((0, len(kernels.STATE_FIELDS)))
     tau = physics.time_scale()
     tol = kernels.default_tolerance(kw["pendulum"])
     watch1, watch2 = kw["pendulum"] != "second", kw["pendulum"] != "first"
     flip_times_core(
-        np.ascontiguousarray(a), np.ascontiguousarray(b), out, c, kw["t_max"], watch1, watch2,
-        kw.get("flip_angle", math.pi), tol, tol, 1e-2 * tau, 0.25 * tau,
+        np.ascontiguousarray(a), np.ascontiguousarray(b), out, states, no_start, c, kw["t_max"],
+        watch1, watch2, kw.get("flip_angle", math.pi), tol, tol, 1e-2 * tau, 0.25 * tau,
     )  # fmt: skip
     return out
 
@@ -198,3 +200,55 @@ def test_either_island_is_where_both_cannot_flip(points, model, mass2, length2):
     np.testing.assert_array_equal(
         kernels.never_flips(a, b, physics, pendulum="either"), first & second
     )
+
+
+@pytest.mark.parametrize(
+    ("physics", "kw"),
+    [
+        (SEED, dict(pendulum="second")),
+        (SEED, dict(pendulum="either", flip_angle=TWO_PI)),
+        (ROD, dict(pendulum="first")),
+    ],
+)
+def test_continuing_equals_one_long_run(physics, kw):
+    # A ladder of horizons, each rung going on from the last one's states, against one run to
+    # the top rung: the same flip times and states to the last bit (no clipped last step).
+    rng = np.random.default_rng(3)
+    a, b = rng.uniform(-math.pi, math.pi, (2, 600))
+    a, b = np.concatenate([a, -a[:50]]), np.concatenate([b, -b[:50]])  # mirror pairs too
+    times, states = kernels.flip_times(a, b, physics, t_max=2.0, with_states=True, **kw)
+    for t_max in (3.5, 6.0, 9.0):
+        going = np.isinf(times) & np.isfinite(states[:, 0])
+        times[going], states[going] = kernels.continue_flips(
+            a[going], b[going], states[going], physics, t_max=t_max, **kw
+        )
+    whole, whole_states = kernels.flip_times(a, b, physics, t_max=9.0, with_states=True, **kw)
+    np.testing.assert_array_equal(times, whole)
+    swinging = np.isinf(whole) & np.isfinite(whole_states[:, 0])
+    assert 20 < swinging.sum() < a.size - 20  # the ladder had work on every rung's far side
+    np.testing.assert_array_equal(states[swinging], whole_states[swinging])
+
+
+def test_a_state_is_where_the_last_step_started_before_t_max():
+    rng = np.random.default_rng(4)
+    a, b = rng.uniform(-math.pi, math.pi, (2, 400))
+    times, states = kernels.flip_times(a, b, SEED, t_max=3.0, with_states=True)
+    integrated = np.isfinite(states[:, 0])
+    assert not integrated[kernels.never_flips(a, b, SEED)].any()
+    t, h = states[integrated, 0], states[integrated, 1]
+    # Flipped: the flip lies in the step that starts there; still swinging: that step
+    # reaches t_max, and it started before it.
+    flipped = np.isfinite(times[integrated])
+    assert np.all(t[flipped] <= times[integrated][flipped])
+    assert np.all(times[integrated][flipped] <= t[flipped] + h[flipped])
+    assert np.all((t[~flipped] < 3.0) & (t[~flipped] + h[~flipped] >= 3.0))
+    energy = kernels.energy(*states[integrated][:, 2:6].T, SEED)
+    at_rest = kernels.energy(a[integrated], b[integrated], 0.0, 0.0, SEED)
+    np.testing.assert_allclose(energy, at_rest, atol=1e-6)
+
+
+def test_continuing_refuses_states_it_cannot_use():
+    with pytest.raises(ValueError, match="states"):
+        kernels.continue_flips(np.zeros(2), np.zeros(2), np.zeros((2, 3)), t_max=5.0)
+    with pytest.raises(ValueError, match="states"):
+        kernels.continue_flips(np.zeros(1), np.zeros(1), np.full((1, 8), np.nan), t_max=5.0)
