@@ -31,7 +31,7 @@ from pydantic import (
 
 import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
-from pipeline.config_file import read_config_file, resolve_paths
+from pipeline.config_file import describe_errors, read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
 
@@ -273,21 +273,6 @@ class Job(_Model):
         return {"physics": self.physics.pendulum(), "pendulum": self.flip.pendulum}
 
 
-def _format_error(error: ValidationError) -> str:
-    lines = []
-    for item in error.errors():
-        path = ""
-        for part in item["loc"]:
-            path += f"[{part}]" if isinstance(part, int) else f".{part}" if path else str(part)
-        message = item["msg"].removeprefix("Value error, ")
-        if item["type"] == "missing":
-            message = "is required"
-        elif item["type"] == "extra_forbidden":
-            message = "unknown key"
-        lines.append(f"{path or 'config'}: {message}")
-    return "\n".join(lines)
-
-
 def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None = None) -> Job:
     """Read and validate a job from a YAML file or a mapping.
 
@@ -307,4 +292,4 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
     try:
         return Job.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_error(exc)) from None
+        raise ConfigError(describe_errors(exc)) from None

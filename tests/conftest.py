@@ -59,13 +59,19 @@ def store_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def chunk_bytes(path: Path) -> dict[str, bytes]:
-    """Every data chunk file of flip_time and status, by relative path (the stored bytes)."""
+    """Every data chunk file of the per-cell arrays (flip_time, status, horizon, the saved
+    states, ...), by relative path: the stored bytes."""
     files = {}
-    for array in ("flip_time", "status"):
-        for file in sorted((path / array / "c").rglob("*")):
-            if file.is_file() and not file.name.endswith(".partial"):
-                files[str(file.relative_to(path))] = file.read_bytes()
+    for file in sorted(path.rglob("*")):
+        key = str(file.relative_to(path))
+        if file.is_file() and _is_cell_chunk(key) and not file.name.endswith(".partial"):
+            files[key] = file.read_bytes()
     return files
+
+
+def _is_cell_chunk(key: str) -> bool:
+    # A data chunk of an array other than the coordinates: ARRAY/c/ROW/COL.
+    return "/c/" in key and key.split("/")[0] not in ("theta1", "theta2")
 
 
 def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
@@ -189,11 +195,7 @@ class S3:
 
     def chunk_bytes(self, path: str) -> dict[str, bytes]:
         """What conftest.chunk_bytes gives for a local store: the data chunks, by key."""
-        return {
-            key: data
-            for key, data in self.objects(path).items()
-            if key.split("/")[0] in ("flip_time", "status") and "/c/" in f"/{key}"
-        }
+        return {key: data for key, data in self.objects(path).items() if _is_cell_chunk(key)}
 
     def storage_options(self) -> dict[str, Any]:
         """fsspec/s3fs options, as a notebook user writes them."""

@@ -104,7 +104,7 @@ def test_a_full_disk_at_creation_and_mid_run_resumes_to_the_same_bytes(
     capsys.readouterr()
     assert main(["run", str(config)]) == 1  # full while the store is created
     assert "No space left on device" in _one_line(capsys.readouterr().err)
-    subprocess.run(["mount", "-o", "remount,size=160k", str(small)], check=True)
+    subprocess.run(["mount", "-o", "remount,size=400k", str(small)], check=True)
     assert main(["run", str(config)]) == 1  # created, then full between tiles
     line = _one_line(capsys.readouterr().err)
     assert "No space left on device" in line and "finished tiles are kept" in line

@@ -13,8 +13,10 @@ import kernels
 from pipeline.compute.tasks import compute_tile
 from pipeline.config import load_job
 from pipeline.metrics import (
+    CONTINUATION,
     DONE_ARRAY,
     FLIP_TIME,
+    HORIZON,
     STATUS_FLIPPED,
     STATUS_NO_FLIP,
     ArraySpec,
@@ -73,9 +75,12 @@ def test_flip_time_metric_is_the_kernel_and_the_island(tmp_path: Path) -> None:
 
 
 def test_the_done_array_is_written_last() -> None:
+    # The horizon just before the marker: a cell's values are all in place when it says so.
     assert [spec.name for spec in write_order([FLIP_TIME, EXTRA])] == [
         "extra",
         "flip_time",
+        CONTINUATION,
+        HORIZON,
         DONE_ARRAY,
     ]
     with pytest.raises(ValueError, match="exactly one metric"):
@@ -96,10 +101,8 @@ def test_a_kernel_nan_fails_the_tile_naming_it(tmp_path: Path) -> None:
         compute_tile(job, tile, [nan_metric])
     values = compute_tile(job, tile, [FLIP_TIME, EXTRA])
     assert {name: array.shape for name, array in values.items()} == {
-        "flip_time": tile.shape,
-        "status": tile.shape,
-        "extra": tile.shape,
-    }
+        name: tile.shape for name in ("flip_time", HORIZON, "status", "extra")
+    } | {CONTINUATION: (*tile.shape, len(kernels.STATE_FIELDS))}
     assert set(np.unique(values["status"])) <= {STATUS_FLIPPED, STATUS_NO_FLIP, 3}
 
 
@@ -107,7 +110,12 @@ def test_a_flip_just_before_t_max_may_round_up_in_float32(tmp_path: Path) -> Non
     # float32(3.4) > 3.4: a flip at 3.3999999 s is stored as float32(3.4), which is fine.
     job = load_job(tiny_config(tmp_path / "s.zarr", flip={"t_max": 3.4}))
     theta1, theta2 = np.array([2.0]), np.array([2.5])
-    values = {"flip_time": np.array([np.float32(3.4)]), "status": np.array([STATUS_FLIPPED])}
+    values = {
+        "flip_time": np.array([np.float32(3.4)]),
+        CONTINUATION: np.full((1, 8), np.nan),
+        HORIZON: np.array([3.4]),
+        "status": np.array([STATUS_FLIPPED]),
+    }
     assert float(np.float32(3.4)) > 3.4
     assert FLIP_TIME.check(job, theta1, theta2, values) == []
     values["flip_time"] = np.array([np.float32(3.5)])

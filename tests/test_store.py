@@ -30,7 +30,13 @@ from pipeline.tiling import centres, mirror_of, plan_tiles
 
 
 def _write(job, tile, flip_time, status, mirror=None) -> None:
-    values = {"flip_time": flip_time, "status": status}
+    # A finished tile of no swinging cell: no state to keep.
+    values = {
+        "flip_time": flip_time,
+        "continuation/state": np.full((*tile.shape, 8), np.nan),
+        "horizon": np.full(tile.shape, job.flip.t_max),
+        "status": status,
+    }
     write_tile(job.store, tile, values, store_arrays(job), mirror=mirror)
 
 
@@ -46,12 +52,18 @@ def test_layout_through_xarray(job) -> None:
     assert ds.flip_time.dtype == np.float32 and ds.status.dtype == np.uint8
     assert ds.flip_time.encoding["chunks"] == (8, 8)
     assert set(ds.coords) == {"theta1", "theta2"}
+    # The map and its horizon; the saved states are in a group of their own.
+    assert set(ds.data_vars) == {"flip_time", "horizon", "status"}
+    state = zarr.open_group(job.store, mode="r")["continuation/state"]
+    assert state.shape == (24, 32, 8) and state.chunks == (8, 8, 8)
+    assert state.metadata.dimension_names == ("theta2", "theta1", "field")
     assert ds.theta1.values.tobytes() == centres(job.grid.theta1, 32).tobytes()
     assert ds.theta2.values.tobytes() == centres(job.grid.theta2, 24).tobytes()
     assert np.isnan(ds.flip_time.values).all() and (ds.status.values == 0).all()
     assert ds.attrs["result_hash"] == job.result_hash()
     assert ds.attrs["kernel_version"] == "k-1"
-    assert ds.attrs["units"] == {"flip_time": "s", "theta1": "rad", "theta2": "rad"}
+    assert ds.attrs["units"] == {"flip_time": "s", "horizon": "s", "theta1": "rad", "theta2": "rad"}
+    assert [rung["t_max"] for rung in ds.attrs["horizons"]] == [job.flip.t_max]
     assert ds.attrs["status_codes"] == STATUS_MEANINGS
     assert ds.flip_time.attrs["units"] == "s" and ds.theta1.attrs["units"] == "rad"
     assert load_job(ds.attrs["config"]) == job

@@ -36,6 +36,8 @@ def _root_metadata(path: Path) -> dict:
     metadata = json.loads((path / "zarr.json").read_text())
     # The creation time and the store's own path differ; everything else must match.
     metadata["attributes"].pop("created")
+    for rung in metadata["attributes"]["horizons"]:
+        rung.pop("created")
     metadata["attributes"]["config"].pop("store")
     return metadata
 
@@ -57,7 +59,7 @@ def reference(write_config) -> Path:
     return load_job(config).store
 
 
-@pytest.mark.parametrize("done", range(7))
+@pytest.mark.parametrize("done", range(8))
 def test_run_finishes_a_store_whose_creation_was_killed(
     done: int, write_config, reference: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -65,7 +67,7 @@ def test_run_finishes_a_store_whose_creation_was_killed(
     config = write_config(grid=GRID)
     job = load_job(config)
     steps = creation_steps(job, kernels.KERNEL_VERSION)
-    assert len(steps) == 7, "parametrize over every step but the last (the marker)"
+    assert len(steps) == 9, "parametrize over every step but the last (the marker)"
     job.store.mkdir()
     for step in steps[:done]:
         step()
@@ -89,7 +91,7 @@ def test_a_killed_creation_by_sigkill_is_recreated(write_config, reference: Path
         "from pipeline.store import creation_steps, lock_store\n"
         "job = load_job(sys.argv[1])\n"
         "with lock_store(job.store):\n"
-        "    for step in creation_steps(job, kernels.KERNEL_VERSION)[:4]:\n"
+        "    for step in creation_steps(job, kernels.KERNEL_VERSION)[:6]:\n"
         "        step()\n"
         "    os.kill(os.getpid(), signal.SIGKILL)\n"
     )

@@ -35,6 +35,7 @@ from pipeline.store import (
     read_record,
     saved_job,
 )
+from pipeline.store.horizons import extension_under_way
 from pipeline.tiling import lost_symmetry, plan_tiles
 
 __all__ = ["COMMANDS", "cluster_settings", "run_jobs"]
@@ -68,7 +69,11 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
             try:
                 if repair and not fresh[job.store]:  # a store to create has nothing to repair
                     _mark_damage_pending(job, client)
-                with JobProgress(location_name(job.store), console=console) as progress:
+                # Finishing an extension: its tasks differ a hundredfold in work; count cells.
+                extending = not fresh[job.store] and extension_under_way(job_store(job))
+                count = "cells" if extending else "tasks"
+                label = location_name(job.store)
+                with JobProgress(label, console=console, count=count) as progress:
                     summaries.append(run_job(job, client, progress))
             except Interrupted as exc:
                 exc.store = str(job.store)

@@ -75,9 +75,17 @@ def render(
     theta2: Annotated[
         tuple[str, str] | None, typer.Option(help="Explicit window along θ2.")
     ] = None,
+    t_max: Annotated[
+        float | None,
+        typer.Option(
+            "--t-max", help="Show the map at a shorter horizon (s): no integration needed."
+        ),
+    ] = None,
 ) -> None:
     """Render the flip-time map of a store to PNGs (plus a colour key), through datashader."""
     levels, info = open_store_map(store)
+    if t_max is not None:
+        levels, info = at_shorter_horizon(levels, info, t_max)
     scale = colour_scale(info, scheme, cmap, span)
     window, label = _choose_window(info, zoom, theta1, theta2)
     # A window renders at full stored resolution unless sizes are asked for.
@@ -85,6 +93,25 @@ def render(
     write_renders(
         store, levels, info, scale, out, sizes, native or bool(label), island, window, label
     )
+
+
+def at_shorter_horizon(
+    levels: list[xr.Dataset], info: MapInfo, t_max: float
+) -> tuple[list[xr.Dataset], MapInfo]:
+    """The map as of an earlier horizon t_max (s), from its full-resolution level alone (a
+    coarser level's blocks mix flip times, so they cannot say which flipped by t_max)."""
+    import dataclasses
+
+    from pipeline.pictures import at_horizon
+
+    if not (0 < t_max <= info.t_max):
+        longer = f"; a longer one: dpfractal extend STORE --t-max {t_max:g}" if t_max > 0 else ""
+        raise CommandError(
+            f"--t-max: the map holds flips up to {info.t_max:g} s, got {t_max:g}{longer}"
+        )
+    flip = info.job.flip.model_copy(update={"t_max": t_max})
+    job = info.job.model_copy(update={"flip": flip})
+    return [at_horizon(levels[0], t_max)], dataclasses.replace(info, job=job)
 
 
 def write_renders(

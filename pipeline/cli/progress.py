@@ -25,14 +25,19 @@ class JobProgress:
     """Progress of one job's tasks on a rich console (hidden when it is not a terminal).
 
     A `compute.ProgressReporter`: `start` with the work planned, `advance` after each task.
+    The bar and its ETA count tasks, or with `count="cells"` the cells each task integrates
+    (an extension's tasks differ a hundredfold in work).
     """
 
-    def __init__(self, label: str, console: Console | None = None) -> None:
+    def __init__(self, label: str, console: Console | None = None, count: str = "tasks") -> None:
+        if count not in ("tasks", "cells"):
+            raise ValueError(f"count: 'tasks' or 'cells', got {count!r}")
+        self._by_cells = count == "cells"
         self._bar = rich.progress.Progress(
             rich.progress.TextColumn("[bold]{task.description}"),
             rich.progress.BarColumn(),
             rich.progress.MofNCompleteColumn(),
-            rich.progress.TextColumn("tasks"),
+            rich.progress.TextColumn(count),
             _PointsPerSecond(),
             rich.progress.TimeElapsedColumn(),
             rich.progress.TextColumn("ETA"),
@@ -58,12 +63,12 @@ class JobProgress:
 
     def start(self, tasks: int, points: int) -> None:
         self._started = time.perf_counter()
-        self._bar.update(self._task_id, total=tasks, completed=0)
+        self._bar.update(self._task_id, total=points if self._by_cells else tasks, completed=0)
 
     def advance(self, points: int) -> None:
         self._points += points
         rate = self._points / max(time.perf_counter() - self._started, 1e-9)
-        self._bar.update(self._task_id, advance=1, rate=rate)
+        self._bar.update(self._task_id, advance=points if self._by_cells else 1, rate=rate)
 
 
 def step_bar() -> rich.progress.Progress:

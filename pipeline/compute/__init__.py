@@ -9,9 +9,11 @@ from pipeline.compute.cluster import (
     local_cluster,
     tasks_on_scheduler,
 )
+from pipeline.compute.extension import ExtensionRefused, check_extension
 from pipeline.compute.scheduler import (
     ProgressReporter,
     RunSummary,
+    extend_job,
     plan_job,
     run_job,
     run_tasks,
@@ -30,15 +32,18 @@ from pipeline.compute.verification import (
 
 __all__ = [
     "ClusterUnreachable",
+    "ExtensionRefused",
     "ProgressReporter",
     "RunSummary",
     "TaskFailed",
     "TaskStats",
     "TileCheck",
     "VerifyReport",
+    "check_extension",
     "check_tile",
     "cluster_client",
     "compute_task",
+    "extend_job",
     "local_cluster",
     "mark_pending",
     "plan_job",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any, Protocol
@@ -17,17 +17,25 @@ from typing import Any, Protocol
 from distributed import Client, Future, as_completed, fire_and_forget
 
 import kernels
+from pipeline.compute.extension import check_extension, extend_task, plan_extension
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
 from pipeline.config import Job
 from pipeline.locations import redact
 from pipeline.metrics import job_metrics, skip_mask
 from pipeline.store import done_tiles, job_store, lock_store, prepare_store, write_record
+from pipeline.store.horizons import (
+    begin_extension,
+    extension_under_way,
+    finish_extension,
+    tile_horizons,
+)
 from pipeline.tiling import TileTask, lost_symmetry, pending_tiles, plan_tasks, plan_tiles
 
 __all__ = [
     "ProgressReporter",
     "collect",
     "RunSummary",
+    "extend_job",
     "plan_job",
     "run_job",
     "run_tasks",
@@ -83,8 +91,9 @@ def task_key_prefix(job: Job) -> str:
     return f"dpfractal-tile-{store}-"
 
 
-def _task_key(job: Job, task: TileTask) -> str:
-    return f"{task_key_prefix(job)}{task.tile.row}-{task.tile.col}"
+def _task_key(job: Job, task: TileTask, work: Callable[..., TaskStats] = compute_task) -> str:
+    kind = "" if work is compute_task else "extend-"
+    return f"{task_key_prefix(job)}{kind}{task.tile.row}-{task.tile.col}"
 
 
 def run_tasks(
@@ -92,21 +101,25 @@ def run_tasks(
     tasks: Sequence[TileTask],
     client: Client | None = None,
     progress: ProgressReporter | None = None,
+    work: Callable[[TileTask, Job], TaskStats] = compute_task,
 ) -> list[TaskStats]:
-    """Run tasks (largest first as planned) here or on `client`; return their stats."""
+    """Run tasks (largest first as planned) here or on `client`; return their stats.
+
+    `work` is what a task does: `compute_task` (a tile from rest) or `extend_task`.
+    """
     results = []
     if client is None:
         for task in tasks:
             try:
-                results.append(compute_task(task, job))
+                results.append(work(task, job))
             except Exception as exc:
                 why = redact(str(exc), dict(job.store_options))
                 raise TaskFailed(f"tile {task.tile.row, task.tile.col} failed: {why}") from exc
             if progress is not None:
                 progress.advance(results[-1].points)
         return results
-    keys = [_task_key(job, task) for task in tasks]
-    futures = client.map(compute_task, tasks, job=job, key=keys, pure=False)
+    keys = [_task_key(job, task, work) for task in tasks]
+    futures = client.map(work, tasks, job=job, key=keys, pure=False)
     return collect(client, futures, progress, TaskFailed, job)
 
 
@@ -159,6 +172,8 @@ def run_job(
         logger.warning("%s: %s", job.store, note)
     with lock_store(job_store(job)):
         prepare_store(job, kernels.KERNEL_VERSION)
+        if extension_under_way(job_store(job)) is not None:
+            return _extend(job, client, progress)  # resuming an interrupted extension
         tiles_total, tiles_before, tasks = plan_job(job)
         if progress is not None:
             progress.start(len(tasks), sum(task.points for task in tasks))
@@ -166,6 +181,57 @@ def run_job(
         start = time.perf_counter()
         stats = run_tasks(job, tasks, client, progress)
         wall_s = time.perf_counter() - start
+    return _summary(job, tiles_total, tiles_before, tasks, stats, wall_s, workers)
+
+
+def extend_job(
+    stored: Job,
+    target: Job,
+    client: Client | None = None,
+    progress: ProgressReporter | None = None,
+) -> RunSummary:
+    """Take the finished map in `stored`'s store (the job saved there) on to `target`'s t_max,
+    or finish an extension under way; the store then equals a fresh run of `target`, byte for
+    byte. `target` may differ from `stored` in t_max and execution settings only.
+
+    Holds the store's lock throughout. Raises ExtensionRefused (nothing written) when the store
+    cannot be extended: incomplete, another kernel, other metrics, t_max not longer.
+    """
+    with lock_store(job_store(stored)):
+        under_way = check_extension(stored, target, kernels.KERNEL_VERSION)
+        # The stored job at the new t_max: its tile shape is the store's chunks.
+        flip = stored.flip.model_copy(update={"t_max": target.flip.t_max})
+        extended = stored.model_copy(update={"flip": flip})
+        if under_way is None:
+            begin_extension(extended, stored.flip.t_max)
+        return _extend(extended, client, progress)
+
+
+def _extend(job: Job, client: Client | None, progress: ProgressReporter | None) -> RunSummary:
+    # The store already points at `job`; move every tile still short of its t_max, then note
+    # the extension finished. Called with the lock held.
+    plan = plan_tiles(job.grid)
+    tasks = plan_extension(job, tile_horizons(job_store(job), plan))
+    if progress is not None:
+        progress.start(len(tasks), int(sum(task.cost for task in tasks)))
+    workers = 1 if client is None else max(1, sum(client.nthreads().values()))
+    start = time.perf_counter()
+    stats = run_tasks(job, tasks, client, progress, work=extend_task)
+    wall_s = time.perf_counter() - start
+    finish_extension(job)
+    moved = sum(1 + (task.mirror is not None) for task in tasks)
+    return _summary(job, len(plan), len(plan) - moved, tasks, stats, wall_s, workers)
+
+
+def _summary(
+    job: Job,
+    tiles_total: int,
+    tiles_before: int,
+    tasks: Sequence[TileTask],
+    stats: Sequence[TaskStats],
+    wall_s: float,
+    workers: int,
+) -> RunSummary:
     summary = RunSummary(
         tiles_total=tiles_total,
         tiles_before=tiles_before,

@@ -55,7 +55,8 @@ def compute_tile(job: Job, tile: Tile, metrics: Sequence[Metric]) -> dict[str, n
                 f"tile (row {tile.row}, col {tile.col}; cells {tile.row_start}:{tile.row_stop} x "
                 f"{tile.col_start}:{tile.col_stop}) not written: {exc}"
             ) from None
-    return {name: array.reshape(tile.shape) for name, array in values.items()}
+    # A cell of several fields keeps them on a trailing axis.
+    return {name: array.reshape(*tile.shape, *array.shape[1:]) for name, array in values.items()}
 
 
 def compute_task(task: TileTask, job: Job) -> TaskStats:

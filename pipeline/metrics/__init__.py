@@ -13,19 +13,24 @@ from pipeline.metrics.base import (
     write_order,
 )
 from pipeline.metrics.flip_time import (
+    CONTINUATION,
     FLIP_TIME,
+    HORIZON,
     STATUS_CANNOT_FLIP,
     STATUS_FLIPPED,
     STATUS_MEANINGS,
     STATUS_NO_FLIP,
     STATUS_PENDING,
+    continuation_values,
     status_codes,
 )
 from pipeline.metrics.selection import job_metrics
 
 __all__ = [
+    "CONTINUATION",
     "DONE_ARRAY",
     "FLIP_TIME",
+    "HORIZON",
     "STATUS_CANNOT_FLIP",
     "STATUS_FLIPPED",
     "STATUS_MEANINGS",
@@ -33,6 +38,7 @@ __all__ = [
     "STATUS_PENDING",
     "ArraySpec",
     "Metric",
+    "continuation_values",
     "job_metrics",
     "skip_mask",
     "status_codes",

@@ -21,17 +21,38 @@ DONE_ARRAY = "status"
 
 @dataclass(frozen=True)
 class ArraySpec:
-    """One per-cell zarr array: its name, dtype, fill value (= not computed) and attributes."""
+    """One per-cell zarr array: its name, dtype, fill value (= not computed) and attributes.
+
+    `fields` names the values of a cell that holds several (a trailing axis, written in one
+    chunk per tile); `mirror_sign` says, per field, how a value changes under the point mirror
+    (th1, th2) -> (-th1, -th2): -1 for an angle or a rate of the state, 1 (the default, also
+    when empty) for what the mirror keeps.
+    """
 
     name: str
     dtype: str
     fill_value: float | int
     long_name: str
     units: str | None = None
+    fields: tuple[str, ...] = ()
+    mirror_sign: tuple[int, ...] = ()
 
-    def attributes(self) -> dict[str, str]:
+    def __post_init__(self) -> None:
+        if self.mirror_sign and len(self.mirror_sign) != max(1, len(self.fields)):
+            raise ValueError(f"{self.name}: one mirror sign per field")
+
+    @property
+    def cell_shape(self) -> tuple[int, ...]:
+        """The shape of one cell's values: () for one value, (len(fields),) for several."""
+        return (len(self.fields),) if self.fields else ()
+
+    def attributes(self) -> dict[str, str | list[str]]:
         """The array's zarr attributes."""
-        return {"long_name": self.long_name} | ({"units": self.units} if self.units else {})
+        return (
+            {"long_name": self.long_name}
+            | ({"units": self.units} if self.units else {})
+            | ({"fields": list(self.fields)} if self.fields else {})
+        )
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,10 @@
-"""The flip-time metric: the first flip time of each cell and its status code."""
+"""The flip-time metric: the first flip time of each cell, its status code and its horizon.
+
+Beside them it keeps, for each cell still swinging at t_max, the integrator's state at its last
+step (`continuation/...`, NaN elsewhere), from which `dpfractal extend` goes on to a later t_max
+exactly, and the horizon (s) each cell's values hold to, which an extension moves up tile by
+tile.
+"""
 
 from __future__ import annotations
 
@@ -12,12 +18,15 @@ from pipeline.config import Job
 from pipeline.metrics.base import DONE_ARRAY, ArraySpec, Cells, Metric
 
 __all__ = [
+    "CONTINUATION",
     "FLIP_TIME",
+    "HORIZON",
     "STATUS_CANNOT_FLIP",
     "STATUS_FLIPPED",
     "STATUS_MEANINGS",
     "STATUS_NO_FLIP",
     "STATUS_PENDING",
+    "continuation_values",
     "status_codes",
 ]
 
@@ -27,6 +36,12 @@ STATUS_NO_FLIP = 2
 STATUS_CANNOT_FLIP = 3
 STATUS_MEANINGS = {"0": "pending", "1": "flipped", "2": "no flip by t_max", "3": "cannot flip"}
 STATUS_CODES = {int(code) for code in STATUS_MEANINGS}
+
+HORIZON = "horizon"
+# The saved integrator state of cells still swinging, all fields of a tile in one chunk (written
+# at once: never half old, half new), in a group of its own (xarray.open_zarr of the store shows
+# the map, not this).
+CONTINUATION = "continuation/state"
 
 
 def status_codes(
@@ -52,8 +67,20 @@ def _island(job: Job, theta1: Cells, theta2: Cells) -> npt.NDArray[np.bool_]:
 
 
 def _compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray]:
-    flip_time = kernels.flip_times(theta1, theta2, **job.kernel_kwargs())
-    return {"flip_time": flip_time, "status": status_codes(flip_time, _island(job, theta1, theta2))}
+    flip_time, states = kernels.flip_times(theta1, theta2, **job.kernel_kwargs(), with_states=True)
+    status = status_codes(flip_time, _island(job, theta1, theta2))
+    return (
+        {"flip_time": flip_time}
+        | continuation_values(states, status)
+        | {HORIZON: np.full(flip_time.shape, job.flip.t_max), DONE_ARRAY: status}
+    )
+
+
+def continuation_values(
+    states: npt.NDArray[np.float64], status: npt.NDArray[np.uint8]
+) -> dict[str, npt.NDArray[np.float64]]:
+    """The continuation array of cells: their states (n, 8) where still swinging, else NaN."""
+    return {CONTINUATION: np.where((status == STATUS_NO_FLIP)[:, None], states, np.nan)}
 
 
 def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDArray]) -> list[str]:
@@ -80,14 +107,37 @@ def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDAr
             status == STATUS_CANNOT_FLIP
         )
         != _island(job, theta1, theta2),
+        f"cells whose horizon is not t_max = {job.flip.t_max} s": np.asarray(
+            values[HORIZON]
+        ).ravel()
+        != job.flip.t_max,
+        "cells still swinging without the state to go on from, or others with one": (
+            np.isfinite(_states(values)).all(axis=1) != (status == STATUS_NO_FLIP)
+        )
+        | (np.isnan(_states(values)).all(axis=1) == (status == STATUS_NO_FLIP)),
     }
     return [f"{int(bad.sum())} {what}" for what, bad in rules.items() if bad.any()]
+
+
+def _states(values: Mapping[str, npt.NDArray]) -> npt.NDArray[np.float64]:
+    return np.asarray(values[CONTINUATION]).reshape(-1, len(kernels.STATE_FIELDS))
 
 
 FLIP_TIME = Metric(
     name="flip_time",
     arrays=(
         ArraySpec("flip_time", "float32", np.float32(np.nan), "first flip time", "s"),
+        ArraySpec(
+            CONTINUATION,
+            "float64",
+            np.nan,
+            "integrator state at the start of the last step (cells still swinging at t_max); "
+            "s, s, rad, rad, rad/s, rad/s, rad/s^2, rad/s^2",
+            fields=kernels.STATE_FIELDS,
+            # Time and step stay under the mirror; angles, rates and accelerations flip.
+            mirror_sign=(1, 1, -1, -1, -1, -1, -1, -1),
+        ),
+        ArraySpec(HORIZON, "float64", np.nan, "t_max this cell's values hold to", "s"),
         ArraySpec(
             DONE_ARRAY, "uint8", 0, "0 pending, 1 flipped, 2 no flip by t_max, 3 cannot flip"
         ),

@@ -21,7 +21,7 @@ from pipeline.pictures.geometry import (
 )
 from pipeline.pictures.images import captioned, write_gif, write_png
 from pipeline.pictures.legend import write_legend
-from pipeline.pictures.maps import MapInfo, open_map, read_map_info
+from pipeline.pictures.maps import MapInfo, at_horizon, open_map, read_map_info
 from pipeline.pictures.pyramid import open_levels, plan_levels, write_pyramid
 from pipeline.pictures.raster import Picture, aggregate_map, choose_level, preload, render_frame
 from pipeline.pictures.video import write_mp4
@@ -32,6 +32,7 @@ __all__ = [
     "ColourScale",
     "Frame",
     "MapInfo",
+    "at_horizon",
     "Picture",
     "Window",
     "WindowError",

@@ -5,15 +5,17 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
 import xarray as xr
 
 import kernels
 from pipeline.config import ConfigError, Job, load_job
+from pipeline.metrics import DONE_ARRAY, HORIZON, STATUS_FLIPPED, STATUS_NO_FLIP
 from pipeline.pictures.colours import ColourScale, Scheme
 from pipeline.pictures.geometry import Window, cells_window
 from pipeline.store import StoreError, StoreLocation, open_store
 
-__all__ = ["MapInfo", "open_map", "read_map_info"]
+__all__ = ["MapInfo", "at_horizon", "open_map", "read_map_info"]
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,11 @@ class MapInfo:
 
 
 def open_map(location: StoreLocation) -> xr.Dataset:
-    """Open a store's root (level 0) lazily; StoreError if it is not a flip-time store."""
+    """Open a store's root (level 0) lazily; StoreError if it is not a flip-time store.
+
+    Each cell is shown at its own horizon: while an extension runs, a cell still at the old
+    horizon whose new flip time has landed reads as not flipped, as at that horizon.
+    """
     store = open_store(location)
     if not store.exists():
         raise StoreError(f"{store.location}: no such store")
@@ -68,7 +74,30 @@ def open_map(location: StoreLocation) -> xr.Dataset:
         raise StoreError(f"{store.location}: not a zarr store ({exc})") from None
     if "flip_time" not in dataset or dataset["flip_time"].dims != ("theta2", "theta1"):
         raise StoreError(f"{store.location}: no flip_time array with dimensions (theta2, theta1)")
-    return dataset
+    return at_horizon(dataset)
+
+
+def at_horizon(dataset: xr.Dataset, t_max: float | None = None) -> xr.Dataset:
+    """flip_time and status of each cell as of its `horizon`, or of an earlier `t_max` (s).
+
+    Lazy. A shorter horizon needs no integration: a cell flipped by t_max exactly when its
+    first flip time is at most t_max.
+    """
+    if DONE_ARRAY not in dataset or (HORIZON not in dataset and t_max is None):
+        return dataset
+    flip_time = dataset["flip_time"]
+    horizon = dataset[HORIZON] if HORIZON in dataset else xr.full_like(flip_time, np.inf)
+    if t_max is not None:
+        horizon = np.minimum(horizon, t_max)
+    # In the stored precision: a flip just before t_max may round up to float32(t_max).
+    beyond = flip_time > horizon.astype(flip_time.dtype)
+    status = dataset[DONE_ARRAY]
+    return dataset.assign(
+        flip_time=flip_time.where(~beyond, np.inf).assign_attrs(flip_time.attrs),
+        status=status.where(~(beyond & (status == STATUS_FLIPPED)), STATUS_NO_FLIP)
+        .astype(status.dtype)
+        .assign_attrs(status.attrs),
+    )
 
 
 def read_map_info(dataset: xr.Dataset) -> MapInfo:

@@ -2,11 +2,13 @@
 
 Layout (a contract; notebooks and outside checks read it): a root group with one array per
 metric array (`flip_time`: float32, NaN = pending, inf = no flip by t_max; `status`: uint8,
-STATUS_* codes), each (theta2, theta1) with one chunk per tile, and the float64 coordinates
-`theta1`, `theta2`. Root attributes hold the full config, the result hash, the kernel version
-and the units; they are written once, at creation, and consolidated so `xarray.open_zarr(path)`
-reads them in one go. Chunks are never consolidated, so a reader sees every tile finished before
-it reads.
+STATUS_* codes; `horizon`: float64, the t_max a cell's values hold to), each (theta2, theta1)
+with one chunk per tile, a `continuation` group of the same shape (the saved integrator states
+of cells still swinging), and the float64 coordinates `theta1`, `theta2`. Root attributes hold
+the full config, the result hash, the kernel version, the units and the horizon history; they
+are written at creation, and again only when an extension moves the map to a later t_max, and
+consolidated so `xarray.open_zarr(path)` reads them in one go. Chunks are never consolidated,
+so a reader sees every tile finished before it reads.
 
 Every chunk carries a CRC-32C of its compressed bytes (zarr's `crc32c` codec after `zstd`), so
 a truncated or bit-flipped chunk fails to decode instead of reading back as wrong numbers; stores
@@ -31,7 +33,14 @@ import zarr
 from zarr.codecs import Crc32cCodec, ZstdCodec
 
 from pipeline.config import Job
-from pipeline.metrics import STATUS_MEANINGS, ArraySpec, job_metrics, write_order
+from pipeline.metrics import (
+    CONTINUATION,
+    HORIZON,
+    STATUS_MEANINGS,
+    ArraySpec,
+    job_metrics,
+    write_order,
+)
 from pipeline.store.backend import StoreBackend, job_store
 from pipeline.store.errors import StoreError
 from pipeline.tiling import axis_centres
@@ -50,8 +59,9 @@ __all__ = [
     "store_arrays",
 ]
 
+# 3: a horizon per cell and the states of cells still swinging (a map that extends exactly);
 # 2: every chunk checksummed (CHUNK_CODECS); 1: zstd alone.
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 # zstd at zarr's default level, then a CRC-32C of the compressed bytes, checked on every read.
 CHUNK_CODECS = (ZstdCodec(level=0, checksum=False), Crc32cCodec())
 COORDINATES = ("theta1", "theta2")
@@ -73,6 +83,7 @@ def units(job: Job) -> dict[str, str]:
 
 
 def _attributes(job: Job, kernel_version: str) -> dict[str, Any]:
+    created = datetime.now(UTC).isoformat(timespec="seconds")
     return {
         "title": "double pendulum flip-time map",
         "config": job.saved_config(),  # without credentials
@@ -82,7 +93,9 @@ def _attributes(job: Job, kernel_version: str) -> dict[str, Any]:
         "units": units(job),
         "status_codes": dict(STATUS_MEANINGS),
         "dpfractal_store_format": FORMAT_VERSION,
-        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "created": created,
+        # The t_max the map was computed to, then each extension's (pipeline/store/horizons.py).
+        "horizons": [{"t_max": job.flip.t_max, "created": created}],
     }
 
 
@@ -105,14 +118,15 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
         zarr.create_group(store=store.zarr_root(), attributes=attributes)
 
     def create_grid_array(spec: ArraySpec) -> None:
+        # One chunk per tile, a cell's fields (if it has several) in it too.
         zarr.open_group(store.zarr_root(), mode="r+").create_array(
             spec.name,
-            shape=(n_rows, n_cols),
-            chunks=job.grid.tile_shape,
+            shape=(n_rows, n_cols, *spec.cell_shape),
+            chunks=(*job.grid.tile_shape, *spec.cell_shape),
             dtype=spec.dtype,
             fill_value=spec.fill_value,
             compressors=CHUNK_CODECS,
-            dimension_names=("theta2", "theta1"),
+            dimension_names=("theta2", "theta1", *(("field",) if spec.fields else ())),
             attributes=spec.attributes(),
         )
 
@@ -177,9 +191,12 @@ def is_interrupted(attributes: dict[str, Any]) -> bool:
 
 
 def check_arrays(store: StoreBackend, job: Job) -> None:
-    """StoreError unless every array of the job's layout opens."""
+    """StoreError unless every array of the job's layout opens (as the store's format has it)."""
     root = store.zarr_root(read_only=True)
-    for name in (*(spec.name for spec in store_arrays(job)), *COORDINATES):
+    names = [spec.name for spec in store_arrays(job)]
+    if read_attributes(store).get("dpfractal_store_format", FORMAT_VERSION) < 3:
+        names = [name for name in names if name not in (CONTINUATION, HORIZON)]
+    for name in (*names, *COORDINATES):
         try:
             zarr.open_array(root, path=name, mode="r")
         except Exception as exc:  # noqa: BLE001 - zarr raises many kinds; all mean "damaged"

@@ -36,7 +36,18 @@ def write_tile(
         data = np.asarray(values[spec.name], dtype=spec.dtype)
         array[tile.rows, tile.cols] = data
         if mirror is not None:
-            array[mirror.rows, mirror.cols] = data[::-1, ::-1]
+            array[mirror.rows, mirror.cols] = _mirrored(data, spec)
+
+
+def _mirrored(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
+    # The mirror tile's values: flipped on both axes, the fields the mirror negates negated,
+    # but never a NaN (not computed), whose sign bit would make its bytes differ from the
+    # mirror tile computed on its own.
+    flipped = data[::-1, ::-1]
+    if all(sign == 1 for sign in spec.mirror_sign):
+        return flipped
+    signed = flipped * np.asarray(spec.mirror_sign, dtype=flipped.dtype)
+    return np.where(np.isnan(flipped), flipped, signed)
 
 
 def done_tiles(location: StoreLocation, plan: Sequence[Tile]) -> list[Tile]:
@@ -97,7 +108,8 @@ def clear_tiles(
     for spec in _marker_first(arrays):
         array = zarr.open_array(root, path=spec.name, mode="r+")
         for tile in tiles:
-            array[tile.rows, tile.cols] = np.full(tile.shape, spec.fill_value, dtype=spec.dtype)
+            empty = np.full((*tile.shape, *spec.cell_shape), spec.fill_value, dtype=spec.dtype)
+            array[tile.rows, tile.cols] = empty
 
 
 def _marker_first(arrays: Sequence[ArraySpec]) -> list[ArraySpec]:
