@@ -223,3 +223,57 @@ def test_an_extension_under_way_is_finished_before_another(
     flip_time, status, horizon = _map(store)
     assert (horizon == 20.0).all() and (status == STATUS_FLIPPED).any()
     assert np.nanmax(np.where(np.isfinite(flip_time), flip_time, np.nan)) <= 20.0
+
+
+def test_an_extension_on_object_storage_equals_a_fresh_local_run(
+    s3, write_config, fresh_50: Path
+) -> None:
+    url = s3.url("extended.zarr")
+    config = write_config(grid=GRID, flip={"t_max": 25.0}, store=url)
+    assert main(["run", str(config)]) == 0
+    assert main(["extend", url, "--t-max", "50"]) == 0
+    assert s3.chunk_bytes("extended.zarr") == chunk_bytes(fresh_50)
+
+
+def test_the_commands_around_an_extension_say_what_to_do(
+    write_config, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = write_config(grid=GRID, flip={"t_max": 10.0})
+    store = Path(load_job(config).store)
+    assert main(["run", str(config)]) == 0
+    # `run` of the same job at a longer t_max points at `extend`.
+    capsys.readouterr()
+    assert main(["run", str(write_config(grid=GRID, flip={"t_max": 30.0}))]) == 2
+    assert f"dpfractal extend {store} --t-max 30" in capsys.readouterr().err
+    monkeypatch.setattr(extension, "write_tile", lambda *args, **kwargs: sys.exit("killed"))
+    with pytest.raises(SystemExit):
+        main(["extend", str(store), "--t-max", "20"])
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert main(["status", str(store)]) == 0
+    assert "horizon: 10 s -> 20 s; extending to 20 s: 0 / 16 tiles there" in capsys.readouterr().out
+    # Verify would call tiles at either horizon damaged: it asks for the extension to finish.
+    assert main(["verify", str(store)]) == 2
+    assert f"`dpfractal resume {store}` finishes that first" in capsys.readouterr().err
+    assert main(["resume", str(store)]) == 0
+    capsys.readouterr()
+    assert main(["status", str(store)]) == 0
+    out = capsys.readouterr().out
+    assert "horizon: 10 s -> 20 s\n" in out and "state: complete" in out
+    assert main(["verify", str(store)]) == 0
+
+
+def test_evolution_horizons_span_the_ladder_in_log_time(write_config) -> None:
+    from pipeline.pictures import evolution_horizons, open_map, read_map_info
+
+    config = write_config(grid=GRID, flip={"t_max": 10.0})
+    assert main(["run", str(config)]) == 0
+    store = load_job(config).store
+    assert main(["extend", str(store), "--t-max", "1000"]) == 0
+    info = read_map_info(open_map(store))
+    horizons = evolution_horizons(info, 5, "log", first=10.0)
+    np.testing.assert_allclose(horizons, [10.0, 10**1.5, 100.0, 10**2.5, 1000.0])
+    assert evolution_horizons(info, 4) == [250.0, 500.0, 750.0, 1000.0]
+    with pytest.raises(ValueError, match="linear or log"):
+        evolution_horizons(info, 4, "cubic")
+    assert main(["evolution", str(store), "--spacing", "log", "--frames", "3", "--size", "32"]) == 0

@@ -35,7 +35,7 @@ from pipeline.store import (
     read_record,
     saved_job,
 )
-from pipeline.store.horizons import extension_under_way
+from pipeline.store.horizons import extension_under_way, horizon_history, tile_horizons
 from pipeline.tiling import lost_symmetry, plan_tiles
 
 __all__ = ["COMMANDS", "cluster_settings", "run_jobs"]
@@ -156,8 +156,23 @@ def status(
         f"points: {points_done:,} / {points_total:,} done ({points_done / points_total:.1%})"
     )
     console.print(f"state: {state}")
+    console.print(f"horizon: {_horizon(job)}")
     console.print(f"last advanced: {when}")
     console.print(f"verified: {_verified(job, advanced)}")
+
+
+def _horizon(job: Job) -> str:
+    history = horizon_history(job_store(job))
+    ladder = " -> ".join(f"{rung.get('t_max'):g} s" for rung in history) or f"{job.flip.t_max:g} s"
+    under_way = extension_under_way(job_store(job))
+    if under_way is None:
+        return ladder
+    plan = plan_tiles(job.grid)
+    moved = sum(h == job.flip.t_max for h in tile_horizons(job_store(job), plan).values())
+    return (
+        f"{ladder}; extending to {under_way.get('to'):g} s: {moved} / {len(plan)} tiles there "
+        f"(`dpfractal resume {job.store}` finishes it if no driver runs)"
+    )
 
 
 def _without_driver(job: Job) -> str:

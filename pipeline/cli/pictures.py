@@ -85,7 +85,12 @@ def render(
     """Render the flip-time map of a store to PNGs (plus a colour key), through datashader."""
     levels, info = open_store_map(store)
     if t_max is not None:
-        levels, info = at_shorter_horizon(levels, info, t_max)
+        from pipeline.pictures import at_shorter_horizon
+
+        try:
+            levels, info = at_shorter_horizon(levels, info, t_max)
+        except ValueError as exc:
+            raise CommandError(f"--t-max: {exc}") from None
     scale = colour_scale(info, scheme, cmap, span)
     window, label = _choose_window(info, zoom, theta1, theta2)
     # A window renders at full stored resolution unless sizes are asked for.
@@ -93,25 +98,6 @@ def render(
     write_renders(
         store, levels, info, scale, out, sizes, native or bool(label), island, window, label
     )
-
-
-def at_shorter_horizon(
-    levels: list[xr.Dataset], info: MapInfo, t_max: float
-) -> tuple[list[xr.Dataset], MapInfo]:
-    """The map as of an earlier horizon t_max (s), from its full-resolution level alone (a
-    coarser level's blocks mix flip times, so they cannot say which flipped by t_max)."""
-    import dataclasses
-
-    from pipeline.pictures import at_horizon
-
-    if not (0 < t_max <= info.t_max):
-        longer = f"; a longer one: dpfractal extend STORE --t-max {t_max:g}" if t_max > 0 else ""
-        raise CommandError(
-            f"--t-max: the map holds flips up to {info.t_max:g} s, got {t_max:g}{longer}"
-        )
-    flip = info.job.flip.model_copy(update={"t_max": t_max})
-    job = info.job.model_copy(update={"flip": flip})
-    return [at_horizon(levels[0], t_max)], dataclasses.replace(info, job=job)
 
 
 def write_renders(
@@ -231,7 +217,10 @@ def pyramid(
 @reads_store
 def evolution(
     store: StoreArg,
-    frames: Annotated[int, typer.Option(help="Frames: horizons t_k = k t_max / frames.")] = 40,
+    frames: Annotated[
+        int,
+        typer.Option(help="Frames: horizons t_k = k t_max / frames, or log-spaced (--spacing)."),
+    ] = 40,
     size: Annotated[int, typer.Option(help="Longer side of the frames (px).")] = 512,
     scheme: SchemeOpt = "log",
     cmap: CmapOpt = "bmy",
@@ -239,6 +228,13 @@ def evolution(
     out: OutOpt = None,
     video_format: FormatOpt = "mp4",
     fps: FpsOpt = 30,
+    spacing: Annotated[
+        str,
+        typer.Option(
+            help="linear, or log: horizons spaced evenly in log t from the map's first horizon "
+            "(for a map extended over decades)."
+        ),
+    ] = "linear",
 ) -> None:
     """Animate the map as the horizon grows, from the stored map alone (no integration)."""
     from pipeline.pictures import (
@@ -247,6 +243,7 @@ def evolution(
         captioned,
         choose_level,
         evolution_frames,
+        evolution_horizons,
         fit_size,
         write_gif,
         write_mp4,
@@ -259,7 +256,11 @@ def evolution(
     scale = colour_scale(info, scheme, cmap, span)
     frame = Frame(info.extent, *fit_size(info.shape, min(size, max(info.shape))))
     classes, u = aggregate_map(choose_level(levels, frame)["flip_time"], frame, scale)
-    horizons = [info.t_max * (k + 1) / frames for k in range(frames)]
+    rungs = [rung.get("t_max") for rung in levels[0].attrs.get("horizons", [])]
+    try:
+        horizons = evolution_horizons(info, frames, spacing, rungs[0] if rungs else None)
+    except ValueError as exc:
+        raise CommandError(f"--spacing: {exc}") from None
     images = [image[::-1] for image in evolution_frames(classes, u, scale, horizons)]
     captions = [f"flipped by t = {t:.3g} s" for t in horizons]
     target = default_out(store, out) / f"{stem(store)}-evolution-{scheme}.{video_format}"

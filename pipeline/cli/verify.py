@@ -22,6 +22,7 @@ from pipeline.config import Cluster, Job
 from pipeline.errors import StoreDamaged
 from pipeline.locations import location_name
 from pipeline.store import StoreLocked, check_store, job_store, lock_store, saved_job
+from pipeline.store.horizons import extension_under_way
 
 __all__ = ["COMMANDS", "verify"]
 
@@ -60,6 +61,13 @@ def verify(
     if not 0.0 <= recompute <= 1.0:
         raise CommandError(f"--recompute: expected a fraction in [0, 1], got {recompute}")
     job = saved_job(store)
+    under_way = extension_under_way(job_store(job))
+    if under_way is not None:
+        # Tiles at two horizons: the rules of either would call the other damaged.
+        raise CommandError(
+            f"{job.store} is being extended to {under_way.get('to')} s: "
+            f"`dpfractal resume {job.store}` finishes that first"
+        )
     if recompute or repair:  # computing with another kernel than the store's would differ
         check_store(job, kernels.KERNEL_VERSION)
     if (

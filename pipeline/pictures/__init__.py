@@ -7,7 +7,7 @@ This is the notebook API (scripts/explore.ipynb):
 """
 
 from pipeline.pictures.colours import SCHEMES, ColourScale, shade_classes, shade_times
-from pipeline.pictures.evolution import evolution_frames
+from pipeline.pictures.evolution import evolution_frames, evolution_horizons
 from pipeline.pictures.geometry import (
     Frame,
     Window,
@@ -21,7 +21,13 @@ from pipeline.pictures.geometry import (
 )
 from pipeline.pictures.images import captioned, write_gif, write_png
 from pipeline.pictures.legend import write_legend
-from pipeline.pictures.maps import MapInfo, at_horizon, open_map, read_map_info
+from pipeline.pictures.maps import (
+    MapInfo,
+    at_horizon,
+    at_shorter_horizon,
+    open_map,
+    read_map_info,
+)
 from pipeline.pictures.pyramid import open_levels, plan_levels, write_pyramid
 from pipeline.pictures.raster import Picture, aggregate_map, choose_level, preload, render_frame
 from pipeline.pictures.video import write_mp4
@@ -33,6 +39,7 @@ __all__ = [
     "Frame",
     "MapInfo",
     "at_horizon",
+    "at_shorter_horizon",
     "Picture",
     "Window",
     "WindowError",
@@ -43,6 +50,7 @@ __all__ = [
     "cells_window",
     "choose_level",
     "evolution_frames",
+    "evolution_horizons",
     "fit_size",
     "max_zoom",
     "open_levels",

@@ -8,8 +8,9 @@ import numpy as np
 import numpy.typing as npt
 
 from pipeline.pictures.colours import FLIPPED, PENDING, PENDING_RGBA, ColourScale, shade_classes
+from pipeline.pictures.maps import MapInfo
 
-__all__ = ["evolution_frames"]
+__all__ = ["evolution_frames", "evolution_horizons"]
 
 
 def evolution_frames(
@@ -33,3 +34,18 @@ def evolution_frames(
         frame[classes == PENDING] = PENDING_RGBA
         frames.append(frame)
     return frames
+
+
+def evolution_horizons(
+    info: MapInfo, frames: int, spacing: str = "linear", first: float | None = None
+) -> list[float]:
+    """The horizons (s) of `frames` frames up to the map's t_max: evenly spaced (`linear`), or
+    evenly in log t (`log`) from `first`, the first horizon the map was computed to before its
+    extensions (else from one sqrt(l/g)). ValueError for another spacing."""
+    if spacing == "linear":
+        return [info.t_max * (k + 1) / frames for k in range(frames)]
+    if spacing != "log":
+        raise ValueError(f"linear or log, got {spacing!r}")
+    if first is None or not 0 < first < info.t_max:
+        first = min(info.time_unit, info.t_max / frames)
+    return [float(t) for t in np.geomspace(first, info.t_max, frames)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -15,7 +16,7 @@ from pipeline.pictures.colours import ColourScale, Scheme
 from pipeline.pictures.geometry import Window, cells_window
 from pipeline.store import StoreError, StoreLocation, open_store
 
-__all__ = ["MapInfo", "at_horizon", "open_map", "read_map_info"]
+__all__ = ["MapInfo", "at_horizon", "at_shorter_horizon", "open_map", "read_map_info"]
 
 
 @dataclass(frozen=True)
@@ -110,3 +111,19 @@ def read_map_info(dataset: xr.Dataset) -> MapInfo:
     except ConfigError as exc:
         raise StoreError(f"the store's attributes do not describe its job ({exc})") from None
     return MapInfo(job=job, shape=tuple(dataset["flip_time"].shape), extent=cells_window(dataset))
+
+
+def at_shorter_horizon(
+    levels: list[xr.Dataset], info: MapInfo, t_max: float
+) -> tuple[list[xr.Dataset], MapInfo]:
+    """The map as of an earlier horizon t_max (s), from its full-resolution level alone (a
+    coarser level's blocks mix flip times, so they cannot say which flipped by t_max).
+
+    ValueError for a t_max beyond what the map holds (that needs `dpfractal extend`).
+    """
+    if not (0 < t_max <= info.t_max):
+        longer = f"; a longer one: dpfractal extend STORE --t-max {t_max:g}" if t_max > 0 else ""
+        raise ValueError(f"the map holds flips up to {info.t_max:g} s, got {t_max:g}{longer}")
+    flip = info.job.flip.model_copy(update={"t_max": t_max})
+    job = info.job.model_copy(update={"flip": flip})
+    return [at_horizon(levels[0], t_max)], dataclasses.replace(info, job=job)

@@ -21,12 +21,12 @@ class StoreError(UserError):
 class StoreMismatch(StoreError):
     """The store was made by a job with other result-determining settings."""
 
-    def __init__(self, location: str, differences: Sequence[str]) -> None:
+    def __init__(self, location: str, differences: Sequence[str], hint: str | None = None) -> None:
         self.differences = list(differences)
         listing = "\n".join(f"  {line}" for line in self.differences)
         super().__init__(
             f"{location} holds a different job; these settings differ:\n{listing}\n"
-            "Use another store path, or delete the store to start over."
+            + (hint or "Use another store path, or delete the store to start over.")
         )
 
 

@@ -143,11 +143,23 @@ def check_store(job: Job, kernel_version: str) -> bool:
         check_arrays(store, job)
         differences = store_differences(job, kernel_version)
         if differences:
-            raise StoreMismatch(store.location, differences)
+            raise StoreMismatch(store.location, differences, _longer_horizon(job, differences))
         return False
     if store.exists() and any(not _is_root_leftover(name) for name in store.entries()):
         raise StoreError(f"{store.location} exists, is not empty and is not a dpfractal store")
     return True
+
+
+def _longer_horizon(job: Job, differences: list[str]) -> str | None:
+    # Only a longer t_max: the stored map extends to it, no need to start over.
+    saved = read_attributes(job_store(job)).get("result_spec", {}).get("flip", {}).get("t_max")
+    if len(differences) == 1 and differences[0].startswith("flip.t_max:"):
+        if isinstance(saved, int | float) and job.flip.t_max > saved:
+            return (
+                f"A longer horizon goes on from the stored map: dpfractal extend "
+                f"{job.store} --t-max {job.flip.t_max:g}"
+            )
+    return None
 
 
 def prepare_store(job: Job, kernel_version: str) -> bool:
