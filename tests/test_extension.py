@@ -171,12 +171,14 @@ def test_a_shorter_horizon_is_a_view_of_the_map(write_config, tmp_path: Path) ->
     assert main(["render", str(short.store), "--t-max", "13"]) == 2  # longer: extend it
 
 
-def _refused(args: list[str], store: Path, capsys: pytest.CaptureFixture[str], says: str) -> None:
+def _refused(
+    args: list[str], store: Path, capsys: pytest.CaptureFixture[str], says: str, lines: int = 1
+) -> None:
     before = _all_bytes(store)
     capsys.readouterr()
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == lines, err
     assert says in err, err
     assert _all_bytes(store) == before  # untouched
 
@@ -277,3 +279,28 @@ def test_evolution_horizons_span_the_ladder_in_log_time(write_config) -> None:
     with pytest.raises(ValueError, match="linear or log"):
         evolution_horizons(info, 4, "cubic")
     assert main(["evolution", str(store), "--spacing", "log", "--frames", "3", "--size", "32"]) == 0
+
+
+def test_a_map_of_the_previous_kernel_still_reads_and_says_it_must_be_recomputed(
+    write_config, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import shutil
+
+    config = write_config(grid=GRID, flip={"t_max": 10.0})
+    store = Path(load_job(config).store)
+    assert main(["run", str(config)]) == 0
+    # What kernel 1.2.0 wrote: format 2, no horizon, no saved states.
+    shutil.rmtree(store / "continuation")
+    shutil.rmtree(store / "horizon")
+    meta = json.loads((store / "zarr.json").read_text())
+    consolidated = meta["consolidated_metadata"]["metadata"]
+    for name in [name for name in consolidated if name.startswith(("continuation", "horizon"))]:
+        del consolidated[name]
+    meta["attributes"] |= {"dpfractal_store_format": 2, "kernel_version": "1.2.0"}
+    del meta["attributes"]["horizons"]
+    (store / "zarr.json").write_text(json.dumps(meta))
+    for args in (["status"], ["verify"], ["render", "--size", "16", "--out", str(tmp_path)]):
+        assert main([args[0], str(store), *args[1:]]) == 0, args
+    _refused(["extend", str(store), "--t-max", "20"], store, capsys, "saved no states")
+    # The listing of what differs, as for any other job's store.
+    _refused(["resume", str(store)], store, capsys, "kernel_version: store has '1.2.0'", lines=3)

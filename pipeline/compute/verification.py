@@ -36,7 +36,7 @@ from pipeline.store import (
     store_arrays,
     write_record,
 )
-from pipeline.store.layout import COORDINATES, is_checksummed
+from pipeline.store.layout import COORDINATES, is_checksummed, present_arrays
 from pipeline.tiling import Tile, axis_centres, plan_tasks, plan_tiles, tile_centres
 
 __all__ = [
@@ -96,7 +96,7 @@ class VerifyReport:
 
 def check_tile(job: Job, tile: Tile, recompute: bool = False) -> TileCheck:
     """Read one tile of every array and check it (worker side); optionally recompute it."""
-    specs = store_arrays(job)
+    specs = present_arrays(job_store(job), job)
     values, errors = read_tile(job_store(job), tile, specs)
     if errors:
         problems = tuple(f"{name} cannot be read ({error})" for name, error in errors.items())
@@ -137,7 +137,7 @@ def _coordinate_problems(job: Job) -> tuple[str, ...]:
 
 def _checksummed(job: Job) -> bool:
     root = open_store(job_store(job)).zarr_root(read_only=True)
-    names = [spec.name for spec in store_arrays(job)] + list(COORDINATES)
+    names = [spec.name for spec in present_arrays(job_store(job), job)] + list(COORDINATES)
     return all(is_checksummed(zarr.open_array(root, path=name, mode="r")) for name in names)
 
 

@@ -85,8 +85,9 @@ def continuation_values(
 
 def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDArray]) -> list[str]:
     # Cell by cell, what a finished tile must satisfy: a status code for every cell, a finite
-    # flip time in [0, t_max] exactly where it flipped, inf exactly where it did not, and the
-    # island exactly where the energy says.
+    # flip time in [0, t_max] exactly where it flipped, inf exactly where it did not, the
+    # island exactly where the energy says, the job's horizon, and a state to go on from
+    # exactly where the pendulum still swings.
     # In the stored precision: a flip just before t_max may round up to float32(t_max).
     flip_time = np.asarray(values["flip_time"]).ravel()
     t_max = flip_time.dtype.type(job.flip.t_max)
@@ -107,15 +108,16 @@ def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDAr
             status == STATUS_CANNOT_FLIP
         )
         != _island(job, theta1, theta2),
-        f"cells whose horizon is not t_max = {job.flip.t_max} s": np.asarray(
-            values[HORIZON]
-        ).ravel()
-        != job.flip.t_max,
-        "cells still swinging without the state to go on from, or others with one": (
-            np.isfinite(_states(values)).all(axis=1) != (status == STATUS_NO_FLIP)
-        )
-        | (np.isnan(_states(values)).all(axis=1) == (status == STATUS_NO_FLIP)),
     }
+    if HORIZON in values:  # stores before format 3 have neither the horizon nor the states
+        still = status == STATUS_NO_FLIP
+        states = _states(values)
+        rules[f"cells whose horizon is not t_max = {job.flip.t_max} s"] = (
+            np.asarray(values[HORIZON]).ravel() != job.flip.t_max
+        )
+        rules["cells still swinging without the state to go on from, or others with one"] = (
+            np.isfinite(states).all(axis=1) != still
+        ) | (np.isnan(states).all(axis=1) == still)
     return [f"{int(bad.sum())} {what}" for what, bad in rules.items() if bad.any()]
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "creation_steps",
     "is_checksummed",
     "is_interrupted",
+    "present_arrays",
     "read_attributes",
     "store_arrays",
 ]
@@ -190,12 +191,19 @@ def is_interrupted(attributes: dict[str, Any]) -> bool:
     return "dpfractal_store_format" in attributes and CREATED_MARKER not in attributes
 
 
+def present_arrays(store: StoreBackend, job: Job) -> tuple[ArraySpec, ...]:
+    """The job's arrays that a store of its format holds (format 3 added the horizon and the
+    saved states), in write order."""
+    specs = store_arrays(job)
+    if read_attributes(store).get("dpfractal_store_format", FORMAT_VERSION) < 3:
+        specs = tuple(spec for spec in specs if spec.name not in (CONTINUATION, HORIZON))
+    return specs
+
+
 def check_arrays(store: StoreBackend, job: Job) -> None:
     """StoreError unless every array of the job's layout opens (as the store's format has it)."""
     root = store.zarr_root(read_only=True)
-    names = [spec.name for spec in store_arrays(job)]
-    if read_attributes(store).get("dpfractal_store_format", FORMAT_VERSION) < 3:
-        names = [name for name in names if name not in (CONTINUATION, HORIZON)]
+    names = [spec.name for spec in present_arrays(store, job)]
     for name in (*names, *COORDINATES):
         try:
             zarr.open_array(root, path=name, mode="r")
