@@ -1,7 +1,8 @@
 """Build Heyl's map by extension, 10 -> 100 -> 1000 -> 10,000 sqrt(l/g), timing each rung.
 
-Prints, per rung, the wall time, the cells integrated and the cells still swinging after it,
-then renders the map with Heyl's colour bands and the evolution across the whole ladder.
+Prints, per rung, the wall time (the command's, LocalCluster start-up included) and the cells
+still swinging before it (one of each mirror pair is integrated), then renders the map with
+Heyl's colour bands and the evolution across the whole ladder.
 
     python scripts/heyl_ladder.py [--config configs/heyl-rods.yaml] [--workers 2] [--fresh]
 
@@ -56,16 +57,16 @@ def main_() -> None:
         before = swinging(store)
         rows.append((rung, run(["extend", str(store), "--t-max", f"{rung:g}", *workers]), before))
     print(f"\n{store}: {job.grid.resolution[0]} x {job.grid.resolution[1]} cells")
-    print(f"{'t_max':>8} {'wall s':>8} {'cells integrated':>17} {'still swinging':>15}")
+    print(f"{'t_max':>8} {'wall s':>8} {'swinging before':>16} {'still swinging':>15}")
     history = zarr.open_group(store, mode="r").attrs["horizons"]
     swinging_now = swinging(store)
     for t_max, wall, integrated in rows:
         cells = "all" if integrated is None else f"{integrated:,}"
         last = t_max == history[-1]["t_max"]
         after = f"{swinging_now:,}" if last else ""
-        print(f"{t_max:>8g} {wall:>8.1f} {cells:>17} {after:>15}")
+        print(f"{t_max:>8g} {wall:>8.1f} {cells:>16} {after:>15}")
     print("horizons:", ", ".join(f"{rung['t_max']:g}" for rung in history))
-    run(["render", str(store), "--scheme", "heyl", "--size", "1024", "--no-native"])
+    run(["render", str(store), "--scheme", "heyl", "--size", "512"])
     run(["evolution", str(store), "--scheme", "heyl", "--spacing", "log", "--frames", "60"])
 
 
