@@ -12,12 +12,16 @@ The physics travels as one frozen `Pendulum`; the flip rule as keywords.
                  `continue_flips` (exact horizon extension)
     starts       validated starts, mirror representatives
     trajectory   `simulate`: states at given times
+    variational  the tangent (exact Jacobian) and one DP5(4) step of state + tangent + MEGNO
+    chaos_core   the jitted SIMD-lane loop of the variational system
+    chaos        `chaos_indicators`: Lyapunov exponent, MEGNO, number of flips
 """
 
 from .jit import prefer_full_width
 
 prefer_full_width()
 
+from .chaos import CHAOS_TOLERANCE, chaos_indicators, default_renormalisation  # noqa: E402
 from .dynamics import MODELS, Pendulum, energy  # noqa: E402
 from .flip_core import STATE_FIELDS  # noqa: E402
 from .flips import (  # noqa: E402
@@ -37,12 +41,15 @@ from .trajectory import simulate  # noqa: E402
 KERNEL_VERSION = "2.0.0"
 
 __all__ = [
+    "CHAOS_TOLERANCE",
     "KERNEL_VERSION",
     "MODELS",
     "PENDULUMS",
     "Pendulum",
     "STATE_FIELDS",
     "continue_flips",
+    "chaos_indicators",
+    "default_renormalisation",
     "default_tolerance",
     "energy",
     "flip_times",

@@ -2,7 +2,8 @@
 
 A job's store holds the arrays of its metrics, one zarr array each, written per tile in
 `write_order`; the last of them (`status`) marks the tile done. To add a per-cell quantity,
-write a `Metric` beside `flip_time.py` and list it in `job_metrics`.
+write a `Metric` beside `flip_time.py` and list it in `job_metrics`; `chaos.py` holds the
+chaos indicators (lyapunov, megno, flips: one variational integration).
 """
 
 from pipeline.metrics.base import (
@@ -12,6 +13,7 @@ from pipeline.metrics.base import (
     skip_mask,
     write_order,
 )
+from pipeline.metrics.chaos import FLIPS, LYAPUNOV, MEGNO, REGULAR_MEGNO, chaos_values
 from pipeline.metrics.flip_time import (
     CONTINUATION,
     FLIP_TIME,
@@ -29,8 +31,12 @@ from pipeline.metrics.selection import job_metrics
 __all__ = [
     "CONTINUATION",
     "DONE_ARRAY",
+    "FLIPS",
     "FLIP_TIME",
     "HORIZON",
+    "LYAPUNOV",
+    "MEGNO",
+    "REGULAR_MEGNO",
     "STATUS_CANNOT_FLIP",
     "STATUS_FLIPPED",
     "STATUS_MEANINGS",
@@ -39,6 +45,7 @@ __all__ = [
     "ArraySpec",
     "Metric",
     "continuation_values",
+    "chaos_values",
     "job_metrics",
     "skip_mask",
     "status_codes",

@@ -1,0 +1,7 @@
+# expect: chaos.renormalise: Input should be greater than 0
+physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
+flip: {t_max: 3.0}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+metrics: [flip_time, megno]
+chaos: {renormalise: -1.0}
+store: out.zarr
