@@ -81,20 +81,32 @@ def render(
             "--t-max", help="Show the map at a shorter horizon (s): no integration needed."
         ),
     ] = None,
+    metric: Annotated[
+        str,
+        typer.Option(help="The stored array to draw: flip_time, lyapunov, megno or flips."),
+    ] = "flip_time",
 ) -> None:
-    """Render the flip-time map of a store to PNGs (plus a colour key), through datashader."""
+    """Render the flip-time map (or another stored metric) of a store to PNGs, plus a key."""
     levels, info = open_store_map(store)
     if t_max is not None:
+        if metric != "flip_time":
+            raise CommandError("--t-max: only the flip map has shorter horizons to show")
         from pipeline.pictures import at_shorter_horizon
 
         try:
             levels, info = at_shorter_horizon(levels, info, t_max)
         except ValueError as exc:
             raise CommandError(f"--t-max: {exc}") from None
-    scale = colour_scale(info, scheme, cmap, span)
     window, label = _choose_window(info, zoom, theta1, theta2)
     # A window renders at full stored resolution unless sizes are asked for.
     sizes = list(size) if size else ([] if label else DEFAULT_SIZES)
+    if metric != "flip_time":
+        from pipeline.cli.chaos import write_metric_renders
+
+        native = native or bool(label)
+        write_metric_renders(store, levels, info, metric, out, sizes, native, window, label)
+        return
+    scale = colour_scale(info, scheme, cmap, span)
     write_renders(
         store, levels, info, scale, out, sizes, native or bool(label), island, window, label
     )
