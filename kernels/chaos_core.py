@@ -1,6 +1,6 @@
 """The jitted chaos-indicator core: state and tangent in structure-of-arrays lanes, lock step.
 
-The design of `flip_core`: LANES trajectories, each with its own time and step, live in one
+The design of `flip_core`: 64 trajectories, each with its own time and step, live in one
 flat array at constant offsets; one branch-free sweep advances every lane by one step attempt of
 `variational.variational_step` (LLVM vectorizes it), and a short scalar sweep handles the rare
 events: a Benettin renormalisation (a log and a rescale of the tangent, every `renorm` s), a
@@ -18,16 +18,16 @@ from numba import njit
 from .jit import FLAGS
 from .variational import hermite, tangent_accelerations, top_level, variational_step
 
-LANES = 64
+_LANES = 64
 _GOLDEN = 0.6180339887498949
 _SAFETY = 0.9
 
 # Offsets of the lane fields in the flat state array.
-_P1, _P2, _Q1, _Q2, _F1, _F2 = (k * LANES for k in range(6))
-_D1, _D2, _E1, _E2, _K1, _K2 = (k * LANES for k in range(6, 12))
-_U, _W, _T, _H, _L1, _L2, _COUNT, _LOG, _NEXT = (k * LANES for k in range(12, 21))
-_O1, _O2, _OQ1, _OQ2, _OF1, _OF2, _OH = (k * LANES for k in range(21, 28))
-_TURN1, _TURN2, _RENORM, _ENDED = (k * LANES for k in range(28, 32))
+_P1, _P2, _Q1, _Q2, _F1, _F2 = (k * _LANES for k in range(6))
+_D1, _D2, _E1, _E2, _K1, _K2 = (k * _LANES for k in range(6, 12))
+_U, _W, _T, _H, _L1, _L2, _COUNT, _LOG, _NEXT = (k * _LANES for k in range(12, 21))
+_O1, _O2, _OQ1, _OQ2, _OF1, _OF2, _OH = (k * _LANES for k in range(21, 28))
+_TURN1, _TURN2, _RENORM, _ENDED = (k * _LANES for k in range(28, 32))
 _FIELDS = 32
 
 
@@ -88,12 +88,12 @@ def chaos_core(
     weight1 = 1.0 if watch1 else 0.0
     weight2 = 1.0 if watch2 else 0.0
     n = theta1.shape[0]
-    lane = np.zeros(_FIELDS * LANES)
-    point = np.full(LANES, -1, dtype=np.int64)
+    lane = np.zeros(_FIELDS * _LANES)
+    point = np.full(_LANES, -1, dtype=np.int64)
 
     taken = 0
     active = 0
-    for j in range(LANES):
+    for j in range(_LANES):
         if taken < n:
             _load(lane, point, j, taken, theta1, theta2, h0, renorm, two_pi, coeffs)
             taken += 1
@@ -101,7 +101,7 @@ def chaos_core(
 
     while active > 0:
         # Vectorized sweep: one step attempt for every lane.
-        for j in range(LANES):
+        for j in range(_LANES):
             tj = lane[_T + j]
             remaining = t_max - tj
             last = lane[_H + j] >= remaining
@@ -161,7 +161,7 @@ def chaos_core(
             lane[_U + j] = nu if ok else lane[_U + j]
             lane[_W + j] = nw if ok else lane[_W + j]
         # Scalar sweep: rare events, retire and refill.
-        for j in range(LANES):
+        for j in range(_LANES):
             i = point[j]
             if i < 0:
                 continue
@@ -197,7 +197,7 @@ def chaos_core(
                     taken += 1
                 else:
                     point[j] = -1
-                    for field in range(0, _NEXT + 1, LANES):
+                    for field in range(0, _NEXT + 1, _LANES):
                         lane[field + j] = 0.0
                     lane[_T + j] = t_max  # an idle lane takes zero-length steps
                     lane[_D1 + j] = 1.0  # and keeps a non-zero tangent (no 0/0)
@@ -213,7 +213,7 @@ def _load(lane, point, j, i, theta1, theta2, h0, renorm, two_pi, coeffs):
     a1, a2, k1, k2 = tangent_accelerations(
         theta1[i], theta2[i], 0.0, 0.0, d, d, 0.0, 0.0, ca, cb, cc, cp, cq
     )
-    for field in range(0, _FIELDS * LANES, LANES):
+    for field in range(0, _FIELDS * _LANES, _LANES):
         lane[field + j] = 0.0
     lane[_P1 + j] = theta1[i]
     lane[_P2 + j] = theta2[i]

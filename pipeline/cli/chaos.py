@@ -61,9 +61,13 @@ def write_metric_renders(
     _require(levels[0], store, (metric,))
     cells = window_cells(levels[0], window) if window is not None else levels[0]
     window = cells_window(cells) if window is not None else info.extent
-    array = cells[metric].load()
+    # One scale for every window of a map (its top from the whole map), so zooms compare.
+    whole = levels[0][metric].load()
+    scale = metric_scale(
+        metric, whole.where(whole >= 0) if metric == "flips" else whole, info.t_max
+    )
+    array = cells[metric]
     shown = array.where(array >= 0) if metric == "flips" else array
-    scale = metric_scale(metric, shown.values, info.t_max)
     shape = array.shape
     frames = [Frame(window, *fit_size(shape, s)) for s in sizes if s < max(shape)]
     if native:
