@@ -12,7 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 import kernels
 
-__all__ = ["CHAOS_METRICS", "Chaos"]
+__all__ = ["CHAOS_METRICS", "Chaos", "check_chaos_used"]
 
 # The metrics of the variational integration (kernels.chaos_indicators), set by `chaos:`.
 CHAOS_METRICS = frozenset({"lyapunov", "megno", "flips"})
@@ -46,6 +46,15 @@ class Chaos(BaseModel):
             ),
         }
 
+    def spec(self, metrics: tuple[str, ...], physics: Any) -> dict[str, Any]:
+        """{"chaos": effective settings} for a result spec, or {} when no metric uses them.
+
+        `physics`: the job's `config.Physics`.
+        """
+        if not CHAOS_METRICS & set(metrics):
+            return {}
+        return {"chaos": self.effective(physics.pendulum())}
+
     def kernel_kwargs(self, physics: kernels.Pendulum, flip: Any) -> dict[str, Any]:
         """Keyword arguments for `kernels.chaos_indicators`: the physics, the flip rule of
         `flip` (a `config.Flip`: its horizon and the pendulum and angle whose passes count) and
@@ -56,3 +65,13 @@ class Chaos(BaseModel):
             "pendulum": flip.pendulum,
             "flip_angle": flip.angle,
         } | self.effective(physics)
+
+
+def check_chaos_used(job: Any) -> Any:
+    """A job's model validator: ValueError when `chaos:` settings are given but unused."""
+    if job.chaos != Chaos() and not CHAOS_METRICS & set(job.metrics):
+        raise ValueError(
+            "chaos: settings for the lyapunov, megno and flips metrics, but metrics names none "
+            "of them"
+        )
+    return job

@@ -31,7 +31,7 @@ from pydantic import (
 
 import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
-from pipeline.chaos_settings import CHAOS_METRICS, Chaos
+from pipeline.chaos_settings import Chaos, check_chaos_used
 from pipeline.config_file import describe_errors, read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
@@ -216,6 +216,7 @@ class Job(_Model):
     integrator: Integrator = Integrator()
     metrics: Annotated[tuple[MetricName, ...], AfterValidator(_check_metrics)] = DEFAULT_METRICS
     chaos: Chaos = Chaos()
+    _chaos_used = model_validator(mode="after")(check_chaos_used)
     store: Path | str
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
     cluster: Cluster = Cluster(workers=2)
@@ -227,15 +228,6 @@ class Job(_Model):
         if isinstance(value, str | Path):
             return parse_location(value)
         raise ValueError("must be a path or a URL")
-
-    @model_validator(mode="after")
-    def _chaos_needs_its_metrics(self) -> Job:
-        if self.chaos != Chaos() and not CHAOS_METRICS & set(self.metrics):
-            raise ValueError(
-                "chaos: settings for the lyapunov, megno and flips metrics, but metrics names "
-                "none of them"
-            )
-        return self
 
     def saved_config(self) -> dict[str, Any]:
         """The job as JSON-ready data to keep in its store: without any credential."""
@@ -262,14 +254,10 @@ class Job(_Model):
         } | self._metrics_spec()
 
     def _metrics_spec(self) -> dict[str, Any]:
-        # Left out for the default, so a flip-time-only job keeps the hash it always had; the
-        # chaos settings only where a metric uses them.
+        # Left out for the default, so a flip-time-only job keeps the hash it always had.
         if self.metrics == DEFAULT_METRICS:
             return {}
-        spec: dict[str, Any] = {"metrics": sorted(self.metrics)}
-        if CHAOS_METRICS & set(self.metrics):
-            spec["chaos"] = self.chaos.effective(self.physics.pendulum())
-        return spec
+        return {"metrics": sorted(self.metrics)} | self.chaos.spec(self.metrics, self.physics)
 
     def result_hash(self) -> str:
         """sha256 of the canonical JSON of `result_spec()`."""
