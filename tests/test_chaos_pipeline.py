@@ -75,7 +75,8 @@ def test_a_chaos_store_opens_in_xarray_with_units_and_dimensions(
         assert data[name].attrs["long_name"]
     assert data["flips"].dtype == np.int32 and int(data["flips"].min()) >= 0
     # The flip map beside them is the flip-time-only job's, byte for byte.
-    assert chunk_bytes(store) == chunk_bytes(tmp_path / "plain.zarr")
+    plain_chunks, chaos_chunks = chunk_bytes(tmp_path / "plain.zarr"), chunk_bytes(store)
+    assert plain_chunks == {key: chaos_chunks[key] for key in plain_chunks}
     flipped = data["status"].values == 1
     assert (data["flips"].values[flipped] > 0).mean() > 0.99
     assert np.isfinite(data["megno"].values).all()
