@@ -2,7 +2,7 @@
 
 All three come from one variational integration (`kernels.chaos_indicators`) over the whole
 horizon, island cells included: a tile asking for two or three of them integrates once (the
-last result is kept, keyed by the job's result hash and the cells' angles).
+last few results are kept, keyed by the job's result hash and the cells' angles).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ REGULAR_MEGNO = 2.5
 
 _CACHE: dict[tuple[str, bytes], dict[str, npt.NDArray]] = {}
 _LOCK = threading.Lock()
+_CACHE_TILES = 8
 
 
 def _key(job: Job, theta1: Cells, theta2: Cells) -> tuple[str, bytes]:
@@ -55,7 +56,9 @@ def chaos_values(job: Job, theta1: Cells, theta2: Cells) -> dict[str, npt.NDArra
             )
     values = {"lyapunov": lyapunov, "megno": megno, "flips": flips}
     with _LOCK:
-        _CACHE.clear()  # one tile at a time per worker thread is plenty; keep memory flat
+        # A few tiles' worth: one per worker thread in flight; the oldest goes first.
+        while len(_CACHE) >= _CACHE_TILES:
+            del _CACHE[next(iter(_CACHE))]
         _CACHE[key] = values
     return values
 
