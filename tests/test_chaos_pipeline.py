@@ -171,3 +171,10 @@ def test_buds_command_reports_the_bud_regular_and_writes_the_figure(
     assert main(["run", str(plain)]) == 0
     assert main(["buds", str(tmp_path / "plain.zarr")]) == 2
     assert "holds no megno" in capsys.readouterr().err
+
+
+def test_buds_help_shows_an_example_and_bad_options_are_one_line(capsys, tmp_path) -> None:
+    assert main(["buds", "--help"]) == 0
+    assert "Example:  dpfractal buds " in capsys.readouterr().out
+    assert main(["buds", str(tmp_path / "none.zarr"), "--depth", "2"]) == 2
+    assert capsys.readouterr().err.startswith("error: ")
