@@ -18,7 +18,8 @@ SOURCES = sorted([*(ROOT / "kernels").rglob("*.py"), *(ROOT / "pipeline").rglob(
 KERNEL_IMPORTS = {"numpy", "numba", "math", "dataclasses"}
 
 # The wings of pipeline/, and the wings each may import besides itself and kernels: imports run
-# cli -> compute / pictures / experiments -> store -> metrics -> tiling -> config -> kernels.
+# cli -> compute / explorer -> pictures / experiments -> store -> metrics -> tiling -> config
+# -> kernels.
 CORE = {"errors", "angles", "locations", "config_file", "config"}
 WINGS: dict[str, set[str]] = {
     "errors": set(),
@@ -32,15 +33,17 @@ WINGS: dict[str, set[str]] = {
     "compute": CORE | {"tiling", "metrics", "store"},
     "pictures": CORE | {"tiling", "metrics", "store"},
     "experiments": CORE,
-    "cli": CORE | {"tiling", "metrics", "store", "compute", "pictures", "experiments"},
+    "explorer": CORE | {"tiling", "metrics", "store", "pictures"},
+    "cli": CORE | {"tiling", "metrics", "store", "compute", "pictures", "experiments", "explorer"},
 }
 # Third-party packages a wing must not import: workers and the core stay free of the terminal
 # and of the drawing stack; only the command line talks to the terminal.
 TERMINAL = {"rich", "typer"}
-DRAWING = {"xarray", "datashader", "matplotlib", "PIL", "colorcet"}
+DRAWING = {"xarray", "datashader", "matplotlib", "PIL", "colorcet", "bokeh"}
 FORBIDDEN = defaultdict(set, {wing: TERMINAL | DRAWING for wing in WINGS}) | {
     "pictures": TERMINAL,
     "experiments": TERMINAL,
+    "explorer": TERMINAL,
     "cli": set(),
 }
 # The one module allowed past MAX_LINES: the SIMD lane loop reads best as one piece (its state

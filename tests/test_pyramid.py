@@ -118,7 +118,7 @@ def test_xyz_tiles_are_256_px_pngs_in_z_x_y_folders(store: Path, tmp_path: Path)
     assert count == 1 + 4 + 16
     files = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.png"))
     assert len(files) == 21 and "2/3/3.png" in files and "0/0/0.png" in files
-    assert "maxNativeZoom: 2" in (tmp_path / "index.html").read_text()
+    assert "const MAX_ZOOM = 2," in (tmp_path / "index.html").read_text()
     with Image.open(tmp_path / "0" / "0" / "0.png") as image:
         assert image.size == (256, 256)
         whole = np.asarray(image.convert("RGBA"))

@@ -12,7 +12,7 @@ from distributed import Client
 import kernels
 from pipeline.cli.options import SchedulerOpt, WorkersOpt, store_option
 from pipeline.cli.progress import JobProgress, console
-from pipeline.cli.reports import print_report, report, say_cluster_started
+from pipeline.cli.reports import print_report, report, say_cluster_started, say_dashboard
 from pipeline.compute import (
     RunSummary,
     cluster_client,
@@ -61,6 +61,7 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     fresh = {job.store: check_store(job, kernels.KERNEL_VERSION) for job in jobs}
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
+        say_dashboard(client)
         for job in jobs:
             note = lost_symmetry(job.grid)
             if note is not None:

@@ -4,17 +4,28 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipeline.cli.progress import console
-from pipeline.compute import RunSummary, VerifyReport
+from pipeline.compute import RunSummary, VerifyReport, dashboard_link
 from pipeline.config import Job
 
-__all__ = ["print_report", "report", "say_cluster_started"]
+if TYPE_CHECKING:
+    from distributed import Client
+
+__all__ = ["print_report", "report", "say_cluster_started", "say_dashboard"]
 
 
 def say_cluster_started(workers: int, seconds: float) -> None:
     """Report a LocalCluster coming up (the `started` hook of `cluster_client`)."""
     console.print(f"local cluster: {workers} worker processes up in {seconds:.1f} s")
+
+
+def say_dashboard(client: Client | None) -> None:
+    """Print the dask dashboard's link of the cluster a command uses, as dask users expect."""
+    link = dashboard_link(client)
+    if link is not None:
+        console.print(f"dask dashboard: {link}")
 
 
 def report(job: Job, summary: RunSummary) -> None:

@@ -9,7 +9,7 @@ import typer
 from pipeline.cli.options import CommandError, IslandOpt, OutOpt, SchemeOpt, StoreArg, ZoomNameArg
 from pipeline.cli.pictures import write_renders
 from pipeline.cli.progress import JobProgress, console
-from pipeline.cli.reports import say_cluster_started
+from pipeline.cli.reports import say_cluster_started, say_dashboard
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store
 from pipeline.compute import RunSummary, cluster_client, run_job
 from pipeline.config import Cluster, Job, load_job
@@ -92,6 +92,7 @@ def _run_zoom(job: Job, workers: int | None) -> RunSummary:
         cluster_client(cluster_for(job, workers), started=say_cluster_started) as client,
         JobProgress(location_name(job.store), console=console) as progress,
     ):
+        say_dashboard(client)
         return run_job(job, client=client, progress=progress)
 
 

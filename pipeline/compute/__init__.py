@@ -6,6 +6,7 @@ matplotlib, so workers stay light.
 from pipeline.compute.cluster import (
     ClusterUnreachable,
     cluster_client,
+    dashboard_link,
     local_cluster,
     tasks_on_scheduler,
 )
@@ -38,6 +39,7 @@ __all__ = [
     "VerifyReport",
     "check_tile",
     "cluster_client",
+    "dashboard_link",
     "compute_task",
     "local_cluster",
     "mark_pending",

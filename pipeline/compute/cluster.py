@@ -22,6 +22,7 @@ __all__ = [
     "CONNECT_TIMEOUT_S",
     "ClusterUnreachable",
     "cluster_client",
+    "dashboard_link",
     "local_cluster",
     "quiet_dask",
     "tasks_on_scheduler",
@@ -88,7 +89,7 @@ def quiet_dask() -> Iterator[None]:
 
 
 def local_cluster(workers: int) -> LocalCluster:
-    """A LocalCluster of single-threaded worker processes, without a dashboard."""
+    """A LocalCluster of single-threaded worker processes, its dashboard on a free port."""
     from distributed import LocalCluster
 
     with _spawn_without_main_script(), _children_ignore_interrupts():
@@ -96,10 +97,9 @@ def local_cluster(workers: int) -> LocalCluster:
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
-            # The scheduler serves its HTTP routes even without a dashboard, by default on
-            # 8787, and warns when that port is taken; a free port on loopback avoids both.
-            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            # The dashboard (`dashboard_link`, which run and zoom print) on loopback only; the
+            # default 8787 warns when another cluster holds it, and a free port never does.
+            dashboard_address="127.0.0.1:0",
             # Import the task code (numba kernels included) while the cluster starts, not
             # inside the first task's timing.
             preload=[PRELOAD],
@@ -146,6 +146,16 @@ def cluster_client(
             if started is not None:
                 started(workers, time.perf_counter() - start)
             yield client
+
+
+def dashboard_link(client: Client | None) -> str | None:
+    """The dashboard of the client's scheduler, or None (no client, or no dashboard there)."""
+    if client is None:
+        return None
+    try:
+        return client.dashboard_link or None
+    except (KeyError, OSError):  # a scheduler started with --no-dashboard has no such service
+        return None
 
 
 def tasks_on_scheduler(address: str, prefix: str, timeout_s: float = 3.0) -> int | None:

@@ -106,14 +106,18 @@ def _bands(times: npt.NDArray | da.Array, scale: ColourScale) -> npt.NDArray | d
 
 
 def aggregate_map(
-    flip_time: xr.DataArray, frame: Frame, scale: ColourScale
+    flip_time: xr.DataArray,
+    frame: Frame,
+    scale: ColourScale,
+    in_memory_cells: int = MAX_IN_MEMORY_CELLS,
 ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float32]]:
     """Pixel classes and mean colour coordinates of a frame, rows ascending in θ2.
 
-    `flip_time` may be numpy- or dask-backed; only the cells under the window are read.
+    `flip_time` may be numpy- or dask-backed; only the cells under the window are read, loaded
+    at once when they are at most `in_memory_cells`, else resampled chunk by chunk.
     """
     source = overlapping_cells(flip_time, frame.window)
-    if source.size <= MAX_IN_MEMORY_CELLS:
+    if source.size <= in_memory_cells:
         source = source.load()
     bands = xr.DataArray(
         _bands(source.data, scale),
@@ -170,6 +174,7 @@ def render_frame(
     info: MapInfo,
     scale: ColourScale,
     island: bool = False,
+    in_memory_cells: int = MAX_IN_MEMORY_CELLS,
 ) -> Picture:
     """Render one frame from the best of a store's pyramid levels (level 0 first)."""
     level = choose_level(levels, frame)
@@ -180,7 +185,7 @@ def render_frame(
         frame.window,
         level["flip_time"].shape,
     )
-    classes, u = aggregate_map(level["flip_time"], frame, scale)
+    classes, u = aggregate_map(level["flip_time"], frame, scale, in_memory_cells)
     rgba = shade_classes(classes, u, scale)
     if island:
         rgba = overlay_island(rgba, frame, info)

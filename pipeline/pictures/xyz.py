@@ -73,22 +73,73 @@ def write_tiles(
 
 _VIEWER = """<!doctype html>
 <html><head><meta charset="utf-8"><title>dpfractal tiles</title>
-<link rel="stylesheet" href="https://unpkg.com/leaflet@1.9.4/dist/leaflet.css">
-<script src="https://unpkg.com/leaflet@1.9.4/dist/leaflet.js"></script>
-<style>html, body, #map {{ height: 100%; margin: 0; background: #000; }}</style>
-</head><body><div id="map"></div><script>
-// The map is one 256-unit square in Leaflet's flat CRS (no geography): theta1 across, theta2 up.
-const map = L.map("map", {{ crs: L.CRS.Simple, minZoom: 0, maxZoom: {max_zoom} + 3 }});
-L.tileLayer("{{z}}/{{x}}/{{y}}.png", {{
-  tileSize: 256, maxNativeZoom: {max_zoom}, noWrap: true, bounds: [[-256, 0], [0, 256]],
-}}).addTo(map);
-map.fitBounds([[-256, 0], [0, 256]]);
+<style>html, body { height: 100%; margin: 0; background: #000; overflow: hidden; }
+canvas { display: block; cursor: grab; }</style>
+</head><body><canvas id="map"></canvas><script>
+// A viewer of the tile tree beside this page, self-contained: no library, nothing from the
+// network, so it works offline and from file://. The map is the unit square (theta1 across,
+// theta2 up); zoom z holds 2^z x 2^z tiles {z}/{x}/{y}.png of 256 px, y counted from the top.
+// Drag to pan, wheel to zoom; the finest zoom that has tiles is magnified beyond it.
+const MAX_ZOOM = @MAX_ZOOM@, TILE = 256;
+const canvas = document.getElementById("map"), ctx = canvas.getContext("2d");
+const tiles = new Map();
+let scale = 0, cx = 0.5, cy = 0.5;  // px per map unit; the map point at the canvas centre
+function tile(z, x, y) {
+  const key = `${z}/${x}/${y}`;
+  let img = tiles.get(key);
+  if (!img) { img = new Image(); img.onload = draw; img.src = `${key}.png`; tiles.set(key, img); }
+  return img;
+}
+function draw() {
+  ctx.imageSmoothingEnabled = false;
+  ctx.fillStyle = "#000";
+  ctx.fillRect(0, 0, canvas.width, canvas.height);
+  const z = Math.max(0, Math.min(MAX_ZOOM, Math.ceil(Math.log2(scale / TILE))));
+  const n = 2 ** z, size = scale / n;
+  const left = canvas.width / 2 - cx * scale, top = canvas.height / 2 - cy * scale;
+  const x0 = Math.max(0, Math.floor(-left / size));
+  const x1 = Math.min(n, Math.ceil((canvas.width - left) / size));
+  const y0 = Math.max(0, Math.floor(-top / size));
+  const y1 = Math.min(n, Math.ceil((canvas.height - top) / size));
+  for (let x = x0; x < x1; x++) {
+    for (let y = y0; y < y1; y++) {
+      const img = tile(z, x, y);
+      if (img.complete && img.naturalWidth) {
+        ctx.drawImage(img, left + x * size, top + y * size, size, size);
+      }
+    }
+  }
+}
+function fit() {
+  canvas.width = innerWidth; canvas.height = innerHeight;
+  if (!scale) scale = Math.min(canvas.width, canvas.height);
+  draw();
+}
+let drag = null;
+canvas.addEventListener("mousedown", (e) => { drag = [e.clientX, e.clientY]; });
+addEventListener("mouseup", () => { drag = null; });
+addEventListener("mousemove", (e) => {
+  if (!drag) return;
+  cx -= (e.clientX - drag[0]) / scale; cy -= (e.clientY - drag[1]) / scale;
+  drag = [e.clientX, e.clientY]; draw();
+});
+canvas.addEventListener("wheel", (e) => {
+  e.preventDefault();
+  const factor = Math.exp(-e.deltaY / 500);
+  const dx = e.clientX - canvas.width / 2, dy = e.clientY - canvas.height / 2;
+  const px = dx / scale + cx, py = dy / scale + cy;
+  scale = Math.min(Math.max(scale * factor, 64), TILE * 2 ** (MAX_ZOOM + 4));
+  cx = px - dx / scale; cy = py - dy / scale;
+  draw();
+}, { passive: false });
+addEventListener("resize", fit);
+fit();
 </script></body></html>
 """
 
 
 def write_viewer(out: str | Path, zoom: int) -> Path:
-    """A one-page Leaflet viewer (loads Leaflet from unpkg) beside the tile tree."""
+    """A one-page viewer beside the tile tree (no library, nothing loaded from the network)."""
     path = Path(out) / "index.html"
-    path.write_text(_VIEWER.format(max_zoom=zoom))
+    path.write_text(_VIEWER.replace("@MAX_ZOOM@", str(zoom)))
     return path

@@ -1,0 +1,194 @@
+"""The explorer's page, one Bokeh document per browser tab.
+
+The map is one RGBA image the size of the plot's frame: on every pan or zoom the server draws
+the visible window afresh (MapView.picture) and replaces it. Requests coalesce: while a picture
+is being drawn, further range changes only record the newest window, which is drawn next.
+Hovering reads the cell under the pointer from the store; a click opens the pendulum panel.
+"""
+
+from __future__ import annotations
+
+import base64
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from bokeh.document import Document
+from bokeh.events import MouseMove, Tap
+from bokeh.layouts import column, row
+from bokeh.models import Button, CheckboxGroup, ColumnDataSource, Div, Range1d, Select
+from bokeh.plotting import figure
+
+from pipeline.explorer.panel import PendulumPanel
+from pipeline.explorer.view import MapView
+from pipeline.pictures import SCHEMES, ColourScale, Window, write_legend
+from pipeline.store import StoreLocation
+
+__all__ = ["MAP_PX", "Explorer"]
+
+log = logging.getLogger(__name__)
+
+MAP_PX = 600  # the longer side of the map's frame
+
+
+class Explorer:
+    """The widgets and callbacks of one session over one store."""
+
+    def __init__(
+        self, doc: Document, location: StoreLocation, refresh_s: float, size: int = MAP_PX
+    ) -> None:
+        self.doc = doc
+        self.view = MapView(location)
+        info = self.view.info
+        extent = info.extent
+        aspect = (extent.theta2[1] - extent.theta2[0]) / (extent.theta1[1] - extent.theta1[0])
+        self.width, self.height = (
+            (size, max(1, round(size * aspect)))
+            if aspect <= 1
+            else (max(1, round(size / aspect)), size)
+        )
+        self.plot = figure(
+            name="map",
+            frame_width=self.width,
+            frame_height=self.height,
+            x_range=Range1d(*extent.theta1, bounds=extent.theta1),
+            y_range=Range1d(*extent.theta2, bounds=extent.theta2),
+            tools="pan,wheel_zoom,box_zoom,reset",
+            active_scroll="wheel_zoom",
+            toolbar_location="right",
+            x_axis_label="θ1 (rad)",
+            y_axis_label="θ2 (rad)",
+            background_fill_color="#808080",
+            border_fill_color="white",
+            outline_line_color=None,
+        )
+        self.plot.grid.visible = False
+        self.source = ColumnDataSource({"image": [], "x": [], "y": [], "dw": [], "dh": []})
+        self.plot.image_rgba("image", x="x", y="y", dw="dw", dh="dh", source=self.source)
+        # Subscribed before the plot joins the document, or the page never sends these.
+        self.plot.on_event(MouseMove, self._hover)
+        self.plot.on_event(Tap, self._click)
+        self.layer = Select(
+            title="layer", value="flip_time", options=[x.name for x in self.view.layers]
+        )
+        self.scheme = Select(title="colour scale", value="log", options=list(SCHEMES))
+        self.island = CheckboxGroup(labels=["island boundary"], active=[])
+        self.key = Div(name="key")
+        self.readout = Div(name="readout", text="hover over the map", width=320)
+        self.state = Div(name="state", width=320)
+        zooms = [Button(label="whole map", name="zoom-whole", width=150)]
+        zooms[0].on_click(lambda: self.show(extent))
+        for name, window in info.zooms.items():
+            button = Button(label=name, name=f"zoom-{name}", width=150)
+            button.on_click(lambda window=window: self.show(window))
+            zooms.append(button)
+        self.panel = PendulumPanel(doc, info)
+        title = Div(
+            text=f"<b>{info.job.store}</b>: {info.shape[1]} × {info.shape[0]} cells, "
+            f"t_max = {info.t_max:g} s, {info.pendulum} pendulum's flip",
+            height=24,  # whole pixels above the map, so screen pixels are the picture's own
+        )
+        controls = column(self.layer, self.scheme, self.island, *zooms, self.readout, self.state)
+        doc.add_root(column(title, row(self.plot, controls), self.key, self.panel.layout))
+        doc.title = "dpfractal explorer"
+        for rng in (self.plot.x_range, self.plot.y_range):
+            rng.on_change("start", self._ranges_moved)
+            rng.on_change("end", self._ranges_moved)
+        self.layer.on_change("value", self._restyle)
+        self.scheme.on_change("value", self._restyle)
+        self.island.on_change("active", self._restyle)
+        self._drawing = False
+        self._draw_key()
+        self._draw()
+        doc.add_periodic_callback(self._refresh, max(100, round(refresh_s * 1000)))
+
+    def window(self) -> Window:
+        """The window the plot shows now (rad)."""
+        x, y = self.plot.x_range, self.plot.y_range
+        return Window((x.start, x.end), (y.start, y.end))
+
+    def show(self, window: Window) -> None:
+        """Move the plot to a window; the picture follows through the range callbacks."""
+        self.plot.x_range.update(start=window.theta1[0], end=window.theta1[1])
+        self.plot.y_range.update(start=window.theta2[0], end=window.theta2[1])
+
+    def _ranges_moved(self, _attr: str, _old: float, _new: float) -> None:
+        if not self._drawing:  # one draw per burst of range changes, of the newest window
+            self._drawing = True
+            self.doc.add_next_tick_callback(self._draw)
+
+    def _restyle(self, _attr: str, _old: object, _new: object) -> None:
+        self._draw_key()
+        self._draw()
+
+    def _scale(self) -> ColourScale:
+        return self.view.info.colour_scale(self.scheme.value)
+
+    def _draw(self) -> None:
+        self._drawing = False
+        start = time.perf_counter()
+        window = self.window()
+        try:
+            rgba, level = self.view.picture(
+                window,
+                self.width,
+                self.height,
+                self._scale(),
+                layer=self.layer.value,
+                island=bool(self.island.active),
+            )
+        except ValueError as exc:  # a window the ranges passed through, such as an empty one
+            log.debug("no picture of %s: %s", window, exc)
+            return
+        image = np.ascontiguousarray(rgba).view(np.uint32).reshape(rgba.shape[:2])
+        (a, b), (c, d) = window.theta1, window.theta2
+        self.source.data = {"image": [image], "x": [a], "y": [c], "dw": [b - a], "dh": [d - c]}
+        pending = self.view.pending_fraction()
+        self.state.text = (
+            f"view {b - a:.4g} × {d - c:.4g} rad from level {level} "
+            f"in {time.perf_counter() - start:.2f} s"
+            + (f"; {pending:.0%} of the map not computed yet" if pending > 0 else "")
+        )
+
+    def _draw_key(self) -> None:
+        layer = self.view.layer(self.layer.value)
+        if layer.name != "flip_time":
+            lo, hi = layer.span or (0.0, 1.0)
+            self.key.text = (
+                f"{layer.name}: {lo:.4g} (dark) to {hi:.4g} (light) {layer.units}; "
+                "grey not computed, black infinite"
+            )
+            return
+        with tempfile.TemporaryDirectory() as folder:
+            path = write_legend(self._scale(), self.view.info.t_max, Path(folder) / "key.png")
+            encoded = base64.b64encode(path.read_bytes()).decode()
+        self.key.text = f'<img src="data:image/png;base64,{encoded}" alt="colour key">'
+
+    def _hover(self, event: MouseMove) -> None:
+        cell = self.view.cell(event.x, event.y)
+        if cell is None:
+            self.readout.text = "off the map"
+            return
+        unit = self.view.info.time_unit
+        flip = (
+            f"{cell.flip_time:.6g} s ({cell.flip_time / unit:.4g} √(l/g))"
+            if np.isfinite(cell.flip_time)
+            else {True: "none by t_max", False: "not computed"}[bool(np.isinf(cell.flip_time))]
+        )
+        extra = "".join(f"<br>{name} = {value:.6g}" for name, value in cell.layers.items())
+        self.readout.text = (
+            f"θ1 = {cell.theta1:.6f} rad<br>θ2 = {cell.theta2:.6f} rad<br>"
+            f"flip time = {flip}<br>status = {cell.status_name}{extra}"
+        )
+
+    def _click(self, event: Tap) -> None:
+        cell = self.view.cell(event.x, event.y)
+        if cell is not None:
+            self.panel.open(cell)
+
+    def _refresh(self) -> None:
+        if self.view.changed():
+            self.view.reload()
+            self._draw()

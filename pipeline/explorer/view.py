@@ -1,0 +1,213 @@
+"""What the explorer shows of a store: any window at screen size, and the cell under a pointer.
+
+A `MapView` holds a store's pyramid lazily (xarray over dask: nothing is read until a window is
+drawn) and draws a window from the coarsest level that still has a cell per pixel, through the
+same `render_frame` and colour scales as `dpfractal render`. A window larger than
+IN_MEMORY_CELLS stays dask-backed and datashader resamples it chunk by chunk, so no view of a
+large map loads the whole array. Other per-cell arrays of the store are layers, found by their
+dimensions, not by name, so arrays that later metrics add show up without a change here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from datetime import datetime
+
+import colorcet
+import dask.array as da
+import datashader as ds
+import numpy as np
+import numpy.typing as npt
+import xarray as xr
+import zarr
+
+from pipeline.pictures import ColourScale, Frame, MapInfo, Window, open_levels, read_map_info
+from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA
+from pipeline.pictures.geometry import WindowError, overlapping_cells
+from pipeline.pictures.raster import render_frame
+from pipeline.store import StoreLocation, last_advanced, open_store
+
+__all__ = ["IN_MEMORY_CELLS", "STATUS_NAMES", "Cell", "Layer", "MapView", "find_layers"]
+
+# 16 M cells (64 MB of float32): a window up to this is read at once, bigger ones chunk by chunk.
+IN_MEMORY_CELLS = 2**24
+STATUS_NAMES = {0: "not computed yet", 1: "flipped", 2: "no flip by t_max", 3: "cannot flip"}
+# Arrays drawn by the map itself or shown only on hover.
+_NOT_LAYERS = {"status"}
+LAYER_CMAP = "fire"
+
+
+@dataclass(frozen=True)
+class Layer:
+    """A per-cell array of the store that can be drawn: its name, units and value span."""
+
+    name: str
+    units: str
+    span: tuple[float, float] | None = None  # finite (min, max) for a layer other than flip_time
+
+
+def find_layers(root: xr.Dataset) -> list[Layer]:
+    """Every (theta2, theta1) array of a store but status, flip_time first; spans read lazily."""
+    layers = [Layer("flip_time", "s")]
+    for name, array in root.data_vars.items():
+        if name in _NOT_LAYERS or name == "flip_time" or array.dims != ("theta2", "theta1"):
+            continue
+        if not np.issubdtype(array.dtype, np.number):
+            continue
+        values = array.data.astype(np.float64)
+        finite = da.where(da.isfinite(values), values, np.nan)
+        lo, hi = (float(v) for v in da.compute(da.nanmin(finite), da.nanmax(finite)))
+        span = (lo, hi) if math.isfinite(lo) else (0.0, 1.0)
+        layers.append(Layer(str(name), str(array.attrs.get("units", "")), span))
+    return layers
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One stored cell: where it is (rad), its flip time (s), status code and other layers."""
+
+    row: int
+    col: int
+    theta1: float
+    theta2: float
+    flip_time: float
+    status: int
+    layers: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def status_name(self) -> str:
+        return STATUS_NAMES.get(self.status, f"status {self.status}")
+
+
+class MapView:
+    """A store as the explorer sees it; `reload()` after the map has changed."""
+
+    def __init__(self, location: StoreLocation) -> None:
+        self.location = location
+        self.reload()
+
+    def reload(self) -> None:
+        """Open the store again: its levels, job, layers and when it last gained a tile."""
+        self.advanced: datetime | None = last_advanced(self.location)
+        self.levels = open_levels(self.location)
+        self.root = self.levels[0]
+        self.info: MapInfo = read_map_info(self.root)
+        self.layers = find_layers(self.root)
+        self._arrays = zarr.open_group(
+            open_store(self.location).zarr_root(read_only=True), mode="r"
+        )
+
+    def changed(self) -> bool:
+        """Whether the store gained tiles since it was opened (a run is writing it)."""
+        return last_advanced(self.location) != self.advanced
+
+    def layer(self, name: str) -> Layer:
+        return next((layer for layer in self.layers if layer.name == name), self.layers[0])
+
+    def pending_fraction(self) -> float:
+        """Fraction of the map's tiles not computed yet, from the status chunks present."""
+        status = self._arrays["status"]
+        shape = zip(status.shape, status.chunks, strict=True)
+        chunks = math.prod(math.ceil(n / c) for n, c in shape)
+        return 1.0 - status.nchunks_initialized / chunks
+
+    def picture(
+        self,
+        window: Window,
+        width: int,
+        height: int,
+        scale: ColourScale,
+        layer: str = "flip_time",
+        island: bool = False,
+    ) -> tuple[npt.NDArray[np.uint8], int]:
+        """RGBA rows bottom (low θ2) to top of a window at width x height px, and the level used.
+
+        Pixels outside the map are grey, as not computed.
+        """
+        frame = Frame(window, width, height)
+        try:
+            if layer == "flip_time":
+                picture = render_frame(
+                    self.levels, frame, self.info, scale, island, in_memory_cells=IN_MEMORY_CELLS
+                )
+                level = _level_of(self.levels, picture.frame)
+                return picture.rgba[::-1], level
+            return _shade_layer(self.root[layer], frame, self.layer(layer)), 0
+        except WindowError:  # the window lies off the map
+            rgba = np.empty((height, width, 4), np.uint8)
+            rgba[...] = PENDING_RGBA
+            return rgba, 0
+
+    def cell(self, theta1: float, theta2: float) -> Cell | None:
+        """The stored cell whose area holds (θ1, θ2), read from its chunk alone; None: off it."""
+        index = []
+        for dim, value in (("theta2", theta2), ("theta1", theta1)):
+            centres = self.root[dim].values
+            step = (centres[-1] - centres[0]) / max(1, len(centres) - 1) or 1.0
+            i = int(round((value - centres[0]) / step))
+            if not 0 <= i < len(centres):
+                return None
+            index.append(i)
+        row, col = index
+        others = {
+            layer.name: float(self._arrays[layer.name][row, col]) for layer in self.layers[1:]
+        }
+        return Cell(
+            row=row,
+            col=col,
+            theta1=float(self.root["theta1"].values[col]),
+            theta2=float(self.root["theta2"].values[row]),
+            flip_time=float(self._arrays["flip_time"][row, col]),
+            status=int(self._arrays["status"][row, col]),
+            layers=others,
+        )
+
+
+def _level_of(levels: list[xr.Dataset], frame: Frame) -> int:
+    from pipeline.pictures import choose_level
+
+    chosen = choose_level(levels, frame)
+    return next(i for i, level in enumerate(levels) if level is chosen)
+
+
+def _shade_layer(array: xr.DataArray, frame: Frame, layer: Layer) -> npt.NDArray[np.uint8]:
+    """A layer's mean value per pixel through a linear palette; NaN grey, inf black."""
+    source = overlapping_cells(array, frame.window)
+    if source.size <= IN_MEMORY_CELLS:
+        source = source.load()
+    values = source.data.astype(np.float32)
+    lib = da if isinstance(values, da.Array) else np
+    bands = xr.DataArray(
+        lib.stack(
+            [
+                lib.where(lib.isfinite(values), values, np.nan),
+                lib.isinf(values).astype(np.float32),
+                lib.isnan(values).astype(np.float32),
+            ]
+        ),
+        dims=("band", "theta2", "theta1"),
+        coords={"theta1": source["theta1"], "theta2": source["theta2"]},
+    )
+    canvas = ds.Canvas(
+        plot_width=frame.width,
+        plot_height=frame.height,
+        x_range=frame.window.theta1,
+        y_range=frame.window.theta2,
+    )
+    out = canvas.raster(bands, agg="mean", interpolate="nearest")
+    mean, infinite, pending = np.asarray(out.values)
+    if out["theta2"].values[0] > out["theta2"].values[-1]:
+        mean, infinite, pending = mean[::-1], infinite[::-1], pending[::-1]
+    palette = np.array(
+        [[int(h[i : i + 2], 16) for i in (1, 3, 5)] for h in colorcet.palette[LAYER_CMAP]]
+    )
+    lo, hi = layer.span or (0.0, 1.0)
+    scaled = (np.nan_to_num(mean, nan=lo) - lo) / ((hi - lo) or 1.0)
+    index = np.clip((scaled * len(palette)).astype(np.intp), 0, len(palette) - 1)
+    rgba = np.empty(mean.shape + (4,), np.uint8)
+    rgba[..., :3] = palette[index]
+    rgba[..., 3] = 255
+    rgba[np.nan_to_num(infinite, nan=0.0) > 0.5] = NO_FLIP_RGBA
+    rgba[np.nan_to_num(pending, nan=1.0) >= 0.5] = PENDING_RGBA
+    return rgba
