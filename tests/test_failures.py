@@ -181,6 +181,7 @@ def test_a_failed_task_is_our_line_alone_and_a_good_run_is_quiet(write_config) -
     config = write_config(cluster={"workers": 1})
     run = subprocess.run([str(DPFRACTAL), "run", str(config)], capture_output=True, text=True)
     assert run.returncode == 0 and run.stderr == ""
+    assert "dask dashboard: http://127.0.0.1:" in run.stdout  # the LocalCluster's, on loopback
     store = load_job(config).store
     for name in ("flip_time", "status"):
         for chunk in (store / name / "c").rglob("*"):
