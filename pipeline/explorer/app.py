@@ -100,6 +100,7 @@ class Explorer:
         self.scheme.on_change("value", self._restyle)
         self.island.on_change("active", self._restyle)
         self._drawing = False
+        self._draws = 0
         self._draw_key()
         self._draw()
         doc.add_periodic_callback(self._refresh, max(100, round(refresh_s * 1000)))
@@ -146,9 +147,10 @@ class Explorer:
         (a, b), (c, d) = window.theta1, window.theta2
         self.source.data = {"image": [image], "x": [a], "y": [c], "dw": [b - a], "dh": [d - c]}
         pending = self.view.pending_fraction()
+        self._draws += 1
         self.state.text = (
             f"view {b - a:.4g} × {d - c:.4g} rad from level {level} "
-            f"in {time.perf_counter() - start:.2f} s"
+            f"in {time.perf_counter() - start:.2f} s (picture {self._draws})"
             + (f"; {pending:.0%} of the map not computed yet" if pending > 0 else "")
         )
 
