@@ -30,8 +30,9 @@ from pipeline.store import StoreLocation, last_advanced, open_store
 
 __all__ = ["IN_MEMORY_CELLS", "STATUS_NAMES", "Cell", "Layer", "MapView", "find_layers"]
 
-# 16 M cells (64 MB of float32): a window up to this is read at once, bigger ones chunk by chunk.
-IN_MEMORY_CELLS = 2**24
+# 4 M cells (16 MB of float32): a window up to this is read at once, bigger ones chunk by chunk
+# (with a pyramid no view needs more than 4 cells a pixel; without one, a 10M map stays lazy).
+IN_MEMORY_CELLS = 2**22
 STATUS_NAMES = {0: "not computed yet", 1: "flipped", 2: "no flip by t_max", 3: "cannot flip"}
 # Arrays drawn by the map itself or shown only on hover.
 _NOT_LAYERS = {"status"}
