@@ -101,3 +101,20 @@ def test_a_local_clusters_dashboard_link_answers(capsys) -> None:
         with urllib.request.urlopen(link, timeout=30) as page:
             assert page.status == 200 and b"Dask" in page.read()
     assert dashboard_link(None) is None
+
+
+def test_the_explorer_reads_a_store_on_s3_as_a_local_one(s3, store: Path) -> None:
+    from conftest import tiny_config
+
+    from pipeline.compute import run_job
+
+    url = s3.url("map.zarr")
+    run_job(load_job(tiny_config(url)))
+    remote, local = MapView(url), MapView(store)
+    scale = local.info.colour_scale()
+    window = Window((-1.0, 2.0), (-0.5, 2.5))
+    assert np.array_equal(
+        remote.picture(window, 40, 40, scale)[0], local.picture(window, 40, 40, scale)[0]
+    )
+    assert remote.cell(1.0, 1.2) == local.cell(1.0, 1.2)
+    assert not remote.changed() and remote.pending_fraction() == 0.0

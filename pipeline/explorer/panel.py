@@ -1,7 +1,7 @@
 """The pendulum panel: a clicked start's two arms in motion beside its angle traces.
 
 Hidden until the first click. The server steps the animation (a periodic callback at
-pendulum.FPS), moving the arms and a time marker on the traces; the flip is a red line on the
+PLAYBACK_FPS), moving the arms and a time marker on the traces; the flip is a red line on the
 traces and turns the arms red from then on.
 """
 
@@ -14,7 +14,7 @@ from bokeh.layouts import column, row
 from bokeh.models import ColumnDataSource, Div, Span
 from bokeh.plotting import figure
 
-from pipeline.explorer.pendulum import FPS, Swing, swing
+from pipeline.explorer.pendulum import PLAYBACK_FPS, Swing, swing
 from pipeline.explorer.view import Cell
 from pipeline.pictures import MapInfo
 
@@ -90,7 +90,7 @@ class PendulumPanel:
         self.layout.visible = True
         self.frame = 0
         if self._callback is None:
-            self._callback = self.doc.add_periodic_callback(self._step, round(1000 / FPS))
+            self._callback = self.doc.add_periodic_callback(self._step, round(1000 / PLAYBACK_FPS))
 
     def _step(self) -> None:
         if self.swing is None:

@@ -1,8 +1,8 @@
 """One start's pendulum, for the explorer's panel: its motion from rest, sampled for playback.
 
 The motion comes from `kernels.simulate` (the same equations as the map), over
-[0, min(flip time + AFTER_FLIP_S, t_max)], at FPS samples per simulated second, so the panel
-plays it in real time.
+[0, min(flip time + AFTER_FLIP_S, t_max)], at PLAYBACK_FPS samples per simulated second, so the
+panel plays it in real time.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import numpy.typing as npt
 
 import kernels
 
-__all__ = ["AFTER_FLIP_S", "FPS", "Swing", "swing"]
+__all__ = ["AFTER_FLIP_S", "PLAYBACK_FPS", "Swing", "swing"]
 
-FPS = 30
+PLAYBACK_FPS = 30
 AFTER_FLIP_S = 2.0  # how long the panel goes on after the flip
 
 
@@ -51,8 +51,8 @@ def swing(
 ) -> Swing:
     """The motion of the start (θ1, θ2) (rad) from rest up to a little after its flip (s)."""
     t_end = t_max if not math.isfinite(flip_time) else min(flip_time + AFTER_FLIP_S, t_max)
-    t_end = max(t_end, 1.0 / FPS)
-    times = np.linspace(0.0, t_end, max(2, round(t_end * FPS) + 1))
+    t_end = max(t_end, 1.0 / PLAYBACK_FPS)
+    times = np.linspace(0.0, t_end, max(2, round(t_end * PLAYBACK_FPS) + 1))
     states = kernels.simulate(theta1, theta2, times, physics)[0]
     lengths = (physics.length, physics.length2 or physics.length)
     return Swing(times, states[:, 0], states[:, 1], float(flip_time), lengths)
