@@ -6,6 +6,7 @@ matplotlib, so workers stay light.
 from pipeline.compute.cluster import (
     ClusterUnreachable,
     cluster_client,
+    dashboard_link,
     local_cluster,
     tasks_on_scheduler,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "check_extension",
     "check_tile",
     "cluster_client",
+    "dashboard_link",
     "compute_task",
     "extend_job",
     "local_cluster",
