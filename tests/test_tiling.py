@@ -76,6 +76,8 @@ def test_mirror_centres_exact(half: float, n: int) -> None:
     assert (values == -values[::-1]).all()
 
 
+# No deadline: a large drawn grid plans in a few hundred ms on a busy machine.
+@settings(deadline=None)
 @given(grids(symmetric=True))
 def test_mirror_pairs_are_true_mirrors(grid: Grid) -> None:
     if not is_symmetric(grid):
