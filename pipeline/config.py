@@ -31,12 +31,14 @@ from pydantic import (
 
 import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
-from pipeline.config_file import read_config_file, resolve_paths
+from pipeline.config_file import format_validation_error, read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
+from pipeline.metric_config import DEFAULT_METRICS, Certainty, MetricName, check_metrics
 
 __all__ = [
     "AngleRange",
+    "Certainty",
     "Cluster",
     "ConfigError",
     "Flip",
@@ -187,19 +189,6 @@ class Zoom(_Model):
 StoreOption = StrictStr | StrictBool | StrictInt | StrictFloat
 
 
-# The per-cell quantities a job can store (pipeline/metrics/selection.py has their Metrics).
-MetricName = Literal["flip_time"]
-DEFAULT_METRICS: tuple[str, ...] = ("flip_time",)
-
-
-def _check_metrics(names: tuple[str, ...]) -> tuple[str, ...]:
-    if "flip_time" not in names:
-        raise ValueError("must include flip_time (its status array marks cells done)")
-    if len(set(names)) != len(names):
-        raise ValueError(f"names a metric twice: {list(names)}")
-    return names
-
-
 class Job(_Model):
     """One map to compute.
 
@@ -213,7 +202,8 @@ class Job(_Model):
     flip: Flip
     grid: Grid
     integrator: Integrator = Integrator()
-    metrics: Annotated[tuple[MetricName, ...], AfterValidator(_check_metrics)] = DEFAULT_METRICS
+    metrics: Annotated[tuple[MetricName, ...], AfterValidator(check_metrics)] = DEFAULT_METRICS
+    certainty: Certainty = Certainty()
     store: Path | str
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
     cluster: Cluster = Cluster(workers=2)
@@ -230,6 +220,8 @@ class Job(_Model):
         """The job as JSON-ready data to keep in its store: without any credential."""
         config = self.model_dump(mode="json")
         config["store_options"] = public_options(self.store_options)
+        if "certainty" not in self.metrics:
+            del config["certainty"]  # a default job's saved config stays as it always was
         return config
 
     def result_spec(self) -> dict[str, Any]:
@@ -251,8 +243,14 @@ class Job(_Model):
         } | self._metrics_spec()
 
     def _metrics_spec(self) -> dict[str, Any]:
-        # Left out for the default, so a flip-time-only job keeps the hash it always had.
-        return {} if self.metrics == DEFAULT_METRICS else {"metrics": sorted(self.metrics)}
+        # Left out for the default, so a flip-time-only job keeps the hash it always had; a
+        # metric's settings count only when the metric is chosen.
+        if self.metrics == DEFAULT_METRICS:
+            return {}
+        spec: dict[str, Any] = {"metrics": sorted(self.metrics)}
+        if "certainty" in self.metrics:
+            spec["certainty"] = self.certainty.model_dump(mode="json")
+        return spec
 
     def result_hash(self) -> str:
         """sha256 of the canonical JSON of `result_spec()`."""
@@ -271,21 +269,6 @@ class Job(_Model):
     def island_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for `kernels.never_flips` and `island_margin` (all but the angles)."""
         return {"physics": self.physics.pendulum(), "pendulum": self.flip.pendulum}
-
-
-def _format_error(error: ValidationError) -> str:
-    lines = []
-    for item in error.errors():
-        path = ""
-        for part in item["loc"]:
-            path += f"[{part}]" if isinstance(part, int) else f".{part}" if path else str(part)
-        message = item["msg"].removeprefix("Value error, ")
-        if item["type"] == "missing":
-            message = "is required"
-        elif item["type"] == "extra_forbidden":
-            message = "unknown key"
-        lines.append(f"{path or 'config'}: {message}")
-    return "\n".join(lines)
 
 
 def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None = None) -> Job:
@@ -307,4 +290,4 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
     try:
         return Job.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_error(exc)) from None
+        raise ConfigError(format_validation_error(exc)) from None

@@ -8,11 +8,19 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import ValidationError
 
 from pipeline.errors import ConfigError
 from pipeline.locations import parse_location
 
-__all__ = ["MAX_BYTES", "MAX_DEPTH", "MAX_NODES", "read_config_file", "resolve_paths"]
+__all__ = [
+    "MAX_BYTES",
+    "MAX_DEPTH",
+    "MAX_NODES",
+    "format_validation_error",
+    "read_config_file",
+    "resolve_paths",
+]
 
 # A job is a few hundred bytes; these bound what a mistaken path (a store, a log) or a crafted
 # file (YAML aliases: a list that holds itself, "billion laughs") can cost.
@@ -86,3 +94,19 @@ def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     elif "store" in data:
         raise ConfigError("store: must be a non-empty path or URL")
     return data
+
+
+def format_validation_error(error: ValidationError) -> str:
+    """A pydantic error as lines of `dotted.field: message`."""
+    lines = []
+    for item in error.errors():
+        path = ""
+        for part in item["loc"]:
+            path += f"[{part}]" if isinstance(part, int) else f".{part}" if path else str(part)
+        message = item["msg"].removeprefix("Value error, ")
+        if item["type"] == "missing":
+            message = "is required"
+        elif item["type"] == "extra_forbidden":
+            message = "unknown key"
+        lines.append(f"{path or 'config'}: {message}")
+    return "\n".join(lines)

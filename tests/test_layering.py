@@ -19,13 +19,14 @@ KERNEL_IMPORTS = {"numpy", "numba", "math", "dataclasses"}
 
 # The wings of pipeline/, and the wings each may import besides itself and kernels: imports run
 # cli -> compute / pictures / experiments -> store -> metrics -> tiling -> config -> kernels.
-CORE = {"errors", "angles", "locations", "config_file", "config"}
+CORE = {"errors", "angles", "locations", "config_file", "metric_config", "config"}
 WINGS: dict[str, set[str]] = {
     "errors": set(),
     "angles": set(),
     "locations": set(),
     "config_file": {"errors", "locations"},
-    "config": {"errors", "angles", "locations", "config_file"},
+    "metric_config": set(),
+    "config": {"errors", "angles", "locations", "config_file", "metric_config"},
     "tiling": CORE,
     "metrics": CORE | {"tiling"},
     "store": CORE | {"tiling", "metrics"},

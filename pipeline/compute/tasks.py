@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from pipeline.config import Job
 from pipeline.errors import RunFailed
-from pipeline.metrics import Metric, job_metrics
+from pipeline.metrics import Metric, compute_metric, compute_order, job_metrics
 from pipeline.store import job_store, store_arrays, write_tile
 from pipeline.tiling import Tile, TileTask, tile_centres
 
@@ -47,9 +47,9 @@ def compute_tile(job: Job, tile: Tile, metrics: Sequence[Metric]) -> dict[str, n
     """
     theta1, theta2 = tile_centres(job.grid, tile)
     values: dict[str, npt.NDArray] = {}
-    for metric in metrics:
+    for metric in compute_order(metrics):
         try:
-            values |= metric.compute(job, theta1, theta2)
+            values |= compute_metric(metric, job, theta1, theta2, values)
         except ValueError as exc:
             raise ValueError(
                 f"tile (row {tile.row}, col {tile.col}; cells {tile.row_start}:{tile.row_stop} x "

@@ -2,15 +2,27 @@
 
 A job's store holds the arrays of its metrics, one zarr array each, written per tile in
 `write_order`; the last of them (`status`) marks the tile done. To add a per-cell quantity,
-write a `Metric` beside `flip_time.py` and list it in `job_metrics`.
+write a `Metric` beside `flip_time.py` and list it in `job_metrics`. `certainty.py` flags the
+cells whose flip time a shifted start or a looser tolerance changes.
 """
 
 from pipeline.metrics.base import (
     DONE_ARRAY,
     ArraySpec,
     Metric,
+    compute_metric,
+    compute_order,
     skip_mask,
     write_order,
+)
+from pipeline.metrics.certainty import (
+    CERTAINTY,
+    CERTAINTY_PENDING,
+    FLAG_ENERGY,
+    FLAG_INTEGRATION,
+    FLAG_MEANINGS,
+    FLAG_START,
+    shifted_starts,
 )
 from pipeline.metrics.flip_time import (
     FLIP_TIME,
@@ -24,7 +36,13 @@ from pipeline.metrics.flip_time import (
 from pipeline.metrics.selection import job_metrics
 
 __all__ = [
+    "CERTAINTY",
+    "CERTAINTY_PENDING",
     "DONE_ARRAY",
+    "FLAG_ENERGY",
+    "FLAG_INTEGRATION",
+    "FLAG_MEANINGS",
+    "FLAG_START",
     "FLIP_TIME",
     "STATUS_CANNOT_FLIP",
     "STATUS_FLIPPED",
@@ -33,7 +51,10 @@ __all__ = [
     "STATUS_PENDING",
     "ArraySpec",
     "Metric",
+    "compute_metric",
+    "compute_order",
     "job_metrics",
+    "shifted_starts",
     "skip_mask",
     "status_codes",
     "write_order",

@@ -4,13 +4,22 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from pipeline.config import Job
 
-__all__ = ["DONE_ARRAY", "ArraySpec", "Metric", "skip_mask", "write_order"]
+__all__ = [
+    "DONE_ARRAY",
+    "ArraySpec",
+    "Metric",
+    "compute_metric",
+    "compute_order",
+    "skip_mask",
+    "write_order",
+]
 
 Cells = npt.NDArray[np.float64]
 
@@ -21,17 +30,28 @@ DONE_ARRAY = "status"
 
 @dataclass(frozen=True)
 class ArraySpec:
-    """One per-cell zarr array: its name, dtype, fill value (= not computed) and attributes."""
+    """One per-cell zarr array: its name, dtype, fill value (= not computed) and attributes.
+
+    `flags`, for an array of bit flags, pairs each bit with its meaning ((1, "start-sensitive"),
+    ...); they become CF's `flag_masks` and `flag_meanings` attributes.
+    """
 
     name: str
     dtype: str
     fill_value: float | int
     long_name: str
     units: str | None = None
+    flags: tuple[tuple[int, str], ...] = ()
 
-    def attributes(self) -> dict[str, str]:
+    def attributes(self) -> dict[str, Any]:
         """The array's zarr attributes."""
-        return {"long_name": self.long_name} | ({"units": self.units} if self.units else {})
+        attributes: dict[str, Any] = {"long_name": self.long_name}
+        if self.units:
+            attributes["units"] = self.units
+        if self.flags:
+            attributes["flag_masks"] = [bit for bit, _ in self.flags]
+            attributes["flag_meanings"] = " ".join(what.replace(" ", "_") for _, what in self.flags)
+        return attributes
 
 
 @dataclass(frozen=True)
@@ -43,14 +63,17 @@ class Metric:
     name. `skip(job, theta1, theta2)` is True where a cell needs no integration (the cost
     estimate that orders tasks); None when every cell costs the same. `check(job, theta1,
     theta2, values)` lists what contradicts itself in a finished tile's stored values (for
-    `dpfractal verify`); None when the arrays carry no rule to check.
+    `dpfractal verify`); None when the arrays carry no rule to check. A metric that reads other
+    metrics' arrays of the same tile names them in `uses`; it is computed after them and called
+    as `compute(job, theta1, theta2, {name: values})`.
     """
 
     name: str
     arrays: tuple[ArraySpec, ...]
-    compute: Callable[[Job, Cells, Cells], Mapping[str, npt.NDArray]]
+    compute: Callable[..., Mapping[str, npt.NDArray]]
     skip: Callable[[Job, Cells, Cells], npt.NDArray[np.bool_]] | None = None
     check: Callable[[Job, Cells, Cells, Mapping[str, npt.NDArray]], list[str]] | None = None
+    uses: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         names = [spec.name for spec in self.arrays]
@@ -63,6 +86,20 @@ class Metric:
     def marks_done(self) -> bool:
         """Whether this metric writes the array that marks cells done."""
         return any(spec.name == DONE_ARRAY for spec in self.arrays)
+
+
+def compute_order(metrics: Sequence[Metric]) -> list[Metric]:
+    """The metrics in the order a tile computes them: those that read others' arrays last."""
+    return sorted(metrics, key=lambda metric: bool(metric.uses))
+
+
+def compute_metric(
+    metric: Metric, job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDArray]
+) -> Mapping[str, npt.NDArray]:
+    """One metric's arrays over flat cells, given the arrays computed before it (`uses`)."""
+    if not metric.uses:
+        return metric.compute(job, theta1, theta2)
+    return metric.compute(job, theta1, theta2, {name: values[name] for name in metric.uses})
 
 
 def write_order(metrics: Sequence[Metric]) -> tuple[ArraySpec, ...]:

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from pipeline.config import Job
 from pipeline.metrics.base import Metric
+from pipeline.metrics.certainty import CERTAINTY
 from pipeline.metrics.flip_time import FLIP_TIME
 
 __all__ = ["job_metrics"]
 
 # One entry per name of `pipeline.config.MetricName`; tests/test_metrics.py checks they match.
-_BY_NAME: dict[str, Metric] = {"flip_time": FLIP_TIME}
+_BY_NAME: dict[str, Metric] = {"flip_time": FLIP_TIME, "certainty": CERTAINTY}
 
 
 def job_metrics(job: Job) -> tuple[Metric, ...]:

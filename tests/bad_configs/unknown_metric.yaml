@@ -1,4 +1,4 @@
-# expect: metrics[1]: Input should be 'flip_time'
+# expect: metrics[1]: Input should be 'flip_time' or 'certainty'
 physics: {model: point, g: 9.81, length: 1.0, mass: 1.0}
 flip: {t_max: 3.0}
 grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
