@@ -26,8 +26,8 @@ from pipeline.metrics import (
 )
 from pipeline.metrics.certainty import changed
 from pipeline.store import store_arrays
-from pipeline.store.layout import read_attributes
 from pipeline.store.backend import job_store
+from pipeline.store.layout import read_attributes
 from pipeline.tiling import plan_tiles, tile_centres
 
 SETTINGS = {"epsilon": 1e-2, "loose_factor": 1000.0}
