@@ -26,6 +26,7 @@ COMMANDS = [
     "energetics",
     "perturbation",
     "evolution",
+    "dimension",
 ]
 
 

@@ -25,7 +25,7 @@ try:  # typer >= 0.20 vendors its own click: its parser raises these, not the `c
 except ImportError:  # older typer uses click itself
     from click import exceptions as parser_errors  # type: ignore[no-redef]
 
-from pipeline.cli import experiments, jobs, pictures, verify, video, zoom
+from pipeline.cli import dimension, experiments, jobs, pictures, verify, video, zoom
 from pipeline.compute import TaskFailed
 from pipeline.errors import Interrupted, RunFailed, StoreDamaged, UserError
 
@@ -118,7 +118,7 @@ def _signals_interrupt() -> Iterator[None]:
             signal.signal(number, handler)
 
 
-for module in (jobs, verify, pictures, zoom, video, experiments):
+for module in (jobs, verify, pictures, zoom, video, experiments, dimension):
     for command, example in module.COMMANDS:
         app.command(epilog=f"Example:  {example}")(_with_exit_status(command))
 

@@ -1,4 +1,5 @@
-"""Computing a job: tile tasks (worker side), the scheduler that plans and runs them, and the
+"""Computing a job: tile tasks (worker side), the scheduler that plans and runs them, scattered
+samples for the boundary's dimension (sampling), and the
 one place a dask client or LocalCluster is made. Imports no rich, typer, xarray, datashader or
 matplotlib, so workers stay light.
 """
@@ -9,6 +10,7 @@ from pipeline.compute.cluster import (
     local_cluster,
     tasks_on_scheduler,
 )
+from pipeline.compute.sampling import SampleBatch, SampleResult, compute_batch, uncertain_starts
 from pipeline.compute.scheduler import (
     ProgressReporter,
     RunSummary,
@@ -32,12 +34,15 @@ __all__ = [
     "ClusterUnreachable",
     "ProgressReporter",
     "RunSummary",
+    "SampleBatch",
+    "SampleResult",
     "TaskFailed",
     "TaskStats",
     "TileCheck",
     "VerifyReport",
     "check_tile",
     "cluster_client",
+    "compute_batch",
     "compute_task",
     "local_cluster",
     "mark_pending",
@@ -48,5 +53,6 @@ __all__ = [
     "run_tasks",
     "submit_job",
     "tasks_on_scheduler",
+    "uncertain_starts",
     "verify_job",
 ]
