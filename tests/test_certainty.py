@@ -150,3 +150,31 @@ def test_bad_certainty_settings_name_the_field(tmp_path: Path) -> None:
     ):
         with pytest.raises(ConfigError, match=field):
             _job(tmp_path, certainty=settings)
+
+
+def test_render_certainty_greys_exactly_the_flagged_cells(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from PIL import Image
+
+    from pipeline.pictures import read_map_info, shade_times
+    from pipeline.pictures.colours import grey_flagged
+    from pipeline.pictures.maps import open_map
+
+    store = _run(_job(tmp_path))
+    assert main(["render", str(store), "--size", "16", "--certainty", "--out", str(tmp_path)]) == 0
+    dataset = open_map(store)
+    scale = read_map_info(dataset).colour_scale()
+    flags = np.asarray(dataset["certainty"].values)
+    plain = shade_times(np.asarray(dataset["flip_time"].values), scale)
+    expected = grey_flagged(plain, (flags != 0).astype(float))[::-1]  # rows top down
+    with Image.open(tmp_path / "c-certainty-log-32x32.png") as image:
+        native = np.asarray(image.convert("RGBA"))
+    np.testing.assert_array_equal(native, expected)
+    assert (native != plain[::-1]).any(axis=2).sum() == (flags != 0).sum()
+    assert (tmp_path / "c-certainty-log-16x16.png").exists()
+    plain_store = _run(load_job(tiny_config(tmp_path / "plain.zarr", flip=FLIP)))
+    capsys.readouterr()
+    assert main(["render", str(plain_store), "--certainty"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "holds no certainty layer" in err and len(err.splitlines()) == 1

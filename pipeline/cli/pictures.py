@@ -75,16 +75,28 @@ def render(
     theta2: Annotated[
         tuple[str, str] | None, typer.Option(help="Explicit window along θ2.")
     ] = None,
+    certainty: Annotated[
+        bool,
+        typer.Option(
+            "--certainty", help="Grey the cells the certainty layer flags (not to be trusted)."
+        ),
+    ] = False,
 ) -> None:
     """Render the flip-time map of a store to PNGs (plus a colour key), through datashader."""
     levels, info = open_store_map(store)
+    if certainty and "certainty" not in levels[0]:
+        raise CommandError(
+            f"--certainty: {store} holds no certainty layer "
+            "(compute it with `metrics: [flip_time, certainty]` in the job)"
+        )
     scale = colour_scale(info, scheme, cmap, span)
     window, label = _choose_window(info, zoom, theta1, theta2)
     # A window renders at full stored resolution unless sizes are asked for.
     sizes = list(size) if size else ([] if label else DEFAULT_SIZES)
     write_renders(
-        store, levels, info, scale, out, sizes, native or bool(label), island, window, label
-    )
+        store, levels, info, scale, out, sizes, native or bool(label), island, window, label,
+        certainty=certainty,
+    )  # fmt: skip
 
 
 def write_renders(
@@ -98,8 +110,12 @@ def write_renders(
     island: bool,
     window: Window | None = None,
     label: str | None = None,
+    certainty: bool = False,
 ) -> None:
-    """Render whole-map (or window) PNGs at the sizes asked for, plus the colour key."""
+    """Render whole-map (or window) PNGs at the sizes asked for, plus the colour key.
+
+    With `certainty`, the cells the store's certainty layer flags are greyed.
+    """
     from pipeline.pictures import (
         Frame,
         cells_window,
@@ -122,12 +138,13 @@ def write_renders(
     frames = list(dict.fromkeys(frames))  # sizes that round alike are made once
     folder = default_out(store, out)
     base = stem(store)
-    tag = f"-{label}" if label else ""
+    tag = (f"-{label}" if label else "") + ("-certainty" if certainty else "")
+    flags = levels[0]["certainty"] if certainty else None
     levels = preload(levels, frames)
     with step_bar() as progress:
         task = progress.add_task("rendering", total=len(frames))
         for frame in frames:
-            picture = render_frame(levels, frame, info, scale, island=island)
+            picture = render_frame(levels, frame, info, scale, island=island, certainty=flags)
             name = f"{base}{tag}-{scale.scheme}-{frame.width}x{frame.height}.png"
             path = write_png(picture.rgba, folder / name)
             progress.advance(task)

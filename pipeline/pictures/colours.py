@@ -22,6 +22,10 @@ SCHEMES: tuple[Scheme, ...] = ("log", "linear", "heyl")
 
 NO_FLIP_RGBA = (0, 0, 0, 255)
 PENDING_RGBA = (128, 128, 128, 255)
+# Cells the certainty layer flags are drawn towards this light grey (lighter than "pending"),
+# by FLAGGED_WEIGHT times the pixel's flagged fraction: a faint trace of the colour stays.
+FLAGGED_RGBA = (225, 225, 225, 255)
+FLAGGED_WEIGHT = 0.85
 # Heyl's bands in units of sqrt(l/g), and his colours for them (green, red, purple, blue).
 HEYL_BANDS = (10.0, 100.0, 1000.0, 10000.0)
 HEYL_RGB = ((0, 170, 0), (210, 30, 30), (150, 40, 170), (30, 80, 220))
@@ -119,3 +123,13 @@ def classify_fractions(
     classes[no_flip >= flipped] = NO_FLIP
     classes[(pending >= no_flip) & (pending >= flipped)] = PENDING
     return classes
+
+
+def grey_flagged(
+    rgba: npt.NDArray[np.uint8], flagged: npt.NDArray[np.floating]
+) -> npt.NDArray[np.uint8]:
+    """RGBA with each pixel greyed by its fraction of flagged cells (NaN: none computed)."""
+    weight = FLAGGED_WEIGHT * np.nan_to_num(np.asarray(flagged, dtype=np.float64), nan=0.0)
+    grey = np.array(FLAGGED_RGBA, dtype=np.float64)
+    out = rgba.astype(np.float64) * (1 - weight[..., None]) + grey * weight[..., None]
+    return np.round(out).astype(np.uint8)

@@ -19,11 +19,13 @@ import numpy.typing as npt
 import xarray as xr
 
 import kernels
+from pipeline.metrics import CERTAINTY_PENDING
 from pipeline.pictures.colours import (
     NO_FLIP,
     PENDING,
     ColourScale,
     classify_fractions,
+    grey_flagged,
     shade_classes,
 )
 from pipeline.pictures.geometry import Frame, Window, cells_in, overlapping_cells
@@ -34,6 +36,7 @@ __all__ = [
     "Picture",
     "aggregate_map",
     "choose_level",
+    "flagged_fraction",
     "overlay_island",
     "preload",
     "render_frame",
@@ -105,6 +108,30 @@ def _bands(times: npt.NDArray | da.Array, scale: ColourScale) -> npt.NDArray | d
     return np.stack([u, np.isinf(times).astype(np.float32), np.isnan(times).astype(np.float32)])
 
 
+def _canvas(frame: Frame) -> ds.Canvas:
+    return ds.Canvas(
+        plot_width=frame.width,
+        plot_height=frame.height,
+        x_range=frame.window.theta1,
+        y_range=frame.window.theta2,
+    )
+
+
+def flagged_fraction(certainty: xr.DataArray, frame: Frame) -> npt.NDArray[np.float64]:
+    """Per pixel, the fraction of its computed cells with any certainty flag (rows ascending)."""
+    source = overlapping_cells(certainty, frame.window).load()
+    flags = np.asarray(source.values)
+    band = np.where(flags == CERTAINTY_PENDING, np.nan, (flags != 0).astype(np.float32))
+    cells = xr.DataArray(
+        band[None],
+        dims=("band", "theta2", "theta1"),
+        coords={"theta1": source["theta1"], "theta2": source["theta2"]},
+    )
+    out = _canvas(frame).raster(cells, agg="mean", interpolate="nearest")
+    values = np.asarray(out.values)[0]
+    return values[::-1] if out["theta2"].values[0] > out["theta2"].values[-1] else values
+
+
 def aggregate_map(
     flip_time: xr.DataArray, frame: Frame, scale: ColourScale
 ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float32]]:
@@ -120,14 +147,8 @@ def aggregate_map(
         dims=("band", "theta2", "theta1"),
         coords={"theta1": source["theta1"], "theta2": source["theta2"]},
     )
-    canvas = ds.Canvas(
-        plot_width=frame.width,
-        plot_height=frame.height,
-        x_range=frame.window.theta1,
-        y_range=frame.window.theta2,
-    )
     # Means skip non-finite values, so band 0 averages the flipping cells only.
-    out = canvas.raster(bands, agg="mean", interpolate="nearest")
+    out = _canvas(frame).raster(bands, agg="mean", interpolate="nearest")
     values = np.asarray(out.values)
     if out["theta2"].values[0] > out["theta2"].values[-1]:
         values = values[:, ::-1]
@@ -170,8 +191,12 @@ def render_frame(
     info: MapInfo,
     scale: ColourScale,
     island: bool = False,
+    certainty: xr.DataArray | None = None,
 ) -> Picture:
-    """Render one frame from the best of a store's pyramid levels (level 0 first)."""
+    """Render one frame from the best of a store's pyramid levels (level 0 first).
+
+    With `certainty` (the store's certainty array), flagged cells are greyed.
+    """
     level = choose_level(levels, frame)
     log.debug(
         "frame %dx%d of %s from a level of %s cells",
@@ -182,6 +207,8 @@ def render_frame(
     )
     classes, u = aggregate_map(level["flip_time"], frame, scale)
     rgba = shade_classes(classes, u, scale)
+    if certainty is not None:
+        rgba = grey_flagged(rgba, flagged_fraction(certainty, frame))
     if island:
         rgba = overlay_island(rgba, frame, info)
     return Picture(
