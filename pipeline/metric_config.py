@@ -28,8 +28,9 @@ def check_metrics(names: tuple[str, ...]) -> tuple[str, ...]:
 
 class Certainty(BaseModel):
     """Settings of the `certainty` metric: the start's shift `epsilon` (rad) along (1, 1)/sqrt 2,
-    the factor by which the second integration's tolerances are looser, and the flip-time
-    difference (s) that counts as a change.
+    the factor by which the second integration's tolerances are looser, the flip-time
+    difference (s) that counts as a change, and the energy error that flags a trajectory, in
+    units of Q = g m2 a2 (m g l for the seed's point masses; README, "Which cells to trust").
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -37,3 +38,4 @@ class Certainty(BaseModel):
     epsilon: Annotated[float, Field(gt=0, lt=0.1, allow_inf_nan=False, strict=True)] = 1e-6
     loose_factor: Annotated[float, Field(gt=1, le=1e6, allow_inf_nan=False, strict=True)] = 20.0
     time_tolerance: Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)] = 0.01
+    energy_bound: Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)] = 1e-6

@@ -23,6 +23,7 @@ from bench_kernel import seed_subgrid  # noqa: E402
 import kernels  # noqa: E402
 from pipeline.config import load_job  # noqa: E402
 from pipeline.metrics import compute_metric, compute_order, job_metrics, shifted_starts  # noqa: E402
+from pipeline.metrics.certainty import energy_error  # noqa: E402
 
 
 def _metrics(job, a, b) -> dict:
@@ -72,6 +73,14 @@ def main() -> None:
     for label, seconds in rows:
         print(f"{label:52s} {seconds:7.2f} s  {n / seconds:9,.0f} points/s  "
               f"{seconds / t_plain:5.2f}x")  # fmt: skip
+    _, states = kernels.flip_times(a, b, **kwargs, with_states=True)
+    error = energy_error(a, b, states, layered.physics.pendulum())
+    error = error[np.isfinite(error)]
+    quantiles = ", ".join(f"{q:g}: {np.quantile(error, q):.2g}" for q in (0.5, 0.99, 0.9999))
+    print(
+        f"energy error |dH|/Q at the last step of {error.size} integrated cells: "
+        f"max {error.max():.2g}; quantiles {quantiles} (bound {settings.energy_bound:g})"
+    )
     print(f"flagged: start-sensitive {np.mean((flags & 1) != 0):.2%}, integration-limited "
           f"{np.mean((flags & 2) != 0):.2%}, energy {np.mean((flags & 4) != 0):.2%}, "
           f"any {np.mean(flags != 0):.2%}")  # fmt: skip

@@ -70,8 +70,19 @@ def _one(args: tuple[float, float, float, float]) -> tuple[float, float, float, 
     return t12, t13, t_moved, bool(same)
 
 
-def reference(n: int, seed: int, epsilon: float, workers: int, cache: Path) -> dict:
-    """The reference for n cells (cached; a partial cache is resumed chunk by chunk)."""
+def _table(a: np.ndarray, b: np.ndarray, rows: list) -> dict:
+    table = np.array(rows)
+    return dict(a=a[: len(rows)], b=b[: len(rows)], t12=table[:, 0], t13=table[:, 1],
+                t_moved=table[:, 2], conditioned=table[:, 3].astype(bool))  # fmt: skip
+
+
+def reference(
+    n: int, seed: int, epsilon: float, workers: int, cache: Path, partial_only: bool = False
+) -> dict:
+    """The reference for n cells (cached; a partial cache is resumed chunk by chunk).
+
+    With `partial_only`, the cells done so far (a random sample too) and nothing computed.
+    """
     path = cache / f"certainty-seed10M-{n}-{seed}-{epsilon:g}.npz"
     if path.exists():
         return dict(np.load(path))
@@ -79,6 +90,10 @@ def reference(n: int, seed: int, epsilon: float, workers: int, cache: Path) -> d
     ma, mb = shifted_starts(a, b, epsilon)
     partial = path.with_suffix(".partial.npz")
     rows = list(np.load(partial)["rows"]) if partial.exists() else []
+    if partial_only:
+        if not rows:
+            raise SystemExit(f"no partial reference at {partial}")
+        return _table(a, b, rows)
     jobs = list(zip(a, b, ma, mb, strict=True))[len(rows) :]
     start = time.perf_counter()
     chunk = 200
@@ -90,9 +105,7 @@ def reference(n: int, seed: int, epsilon: float, workers: int, cache: Path) -> d
             done = k + len(jobs[k : k + chunk])
             print(f"reference: {len(rows)}/{n} cells, {time.perf_counter() - start:.0f} s "
                   f"({done / (time.perf_counter() - start):.1f} cells/s)", flush=True)  # fmt: skip
-    table = np.array(rows)
-    result = dict(a=a, b=b, t12=table[:, 0], t13=table[:, 1], t_moved=table[:, 2],
-                  conditioned=table[:, 3].astype(bool))  # fmt: skip
+    result = _table(a, b, rows)
     np.savez_compressed(path, **result)
     partial.unlink(missing_ok=True)
     return result
@@ -111,8 +124,12 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--epsilon", type=float, default=JOB.certainty.epsilon)
     parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "dpfractal")
+    parser.add_argument(
+        "--partial", action="store_true",
+        help="compare on the cells of an unfinished reference (computes nothing)",
+    )  # fmt: skip
     args = parser.parse_args()
-    ref = reference(args.cells, args.seed, args.epsilon, args.workers, args.cache)
+    ref = reference(args.cells, args.seed, args.epsilon, args.workers, args.cache, args.partial)
     a, b = ref["a"], ref["b"]
     job = JOB.model_copy(update={"certainty": JOB.certainty.model_copy(
         update={"epsilon": args.epsilon})})  # fmt: skip
@@ -125,7 +142,7 @@ def main() -> None:
     flags, t_kernel = values["certainty"], values["flip_time"]
     flagged = (flags & FLAG_START) != 0
     truth = _changed(ref["t12"], ref["t_moved"])
-    print(f"{args.cells} random cells of the seed 10M grid, epsilon {args.epsilon:g} rad "
+    print(f"{a.size} random cells of the seed 10M grid, epsilon {args.epsilon:g} rad "
           f"(layer: {layer_s:.1f} s here)")  # fmt: skip
     print(f"{'reference flip time':>22s} {'cells':>6s} {'both':>6s} {'layer only':>10s} "
           f"{'ref only':>8s} {'neither':>8s}")  # fmt: skip

@@ -18,13 +18,15 @@ from pipeline.compute.tasks import compute_tile
 from pipeline.config import ConfigError, load_job
 from pipeline.metrics import (
     CERTAINTY,
+    FLAG_ENERGY,
     FLAG_INTEGRATION,
     FLAG_START,
+    LAST_STATES,
     job_metrics,
     shifted_starts,
     skip_mask,
 )
-from pipeline.metrics.certainty import changed
+from pipeline.metrics.certainty import changed, energy_error
 from pipeline.store import store_arrays
 from pipeline.store.backend import job_store
 from pipeline.store.layout import read_attributes
@@ -98,10 +100,31 @@ def test_island_cells_cost_nothing_unless_the_shifted_start_leaves_the_island(
     assert kernels.never_flips(*moved, physics).tolist() == [False, True]
     assert CERTAINTY.skip(job, theta1, theta2).tolist() == [False, True]
     assert skip_mask(job, job_metrics(job))(theta1, theta2).tolist() == [False, True]
-    flip_time = np.full(2, math.inf)
-    flags = CERTAINTY.compute(job, theta1, theta2, {"flip_time": flip_time})["certainty"]
+    given = {"flip_time": np.full(2, math.inf), LAST_STATES: np.full((2, 8), math.nan)}
+    flags = CERTAINTY.compute(job, theta1, theta2, given)["certainty"]
     shifted = kernels.flip_times(*moved, **job.kernel_kwargs())
     assert flags.tolist() == [FLAG_START * bool(np.isfinite(shifted[0])), 0]
+
+
+def test_the_energy_flag_reads_the_main_integrations_last_state(tmp_path: Path) -> None:
+    # At the map's tolerance no cell comes near the bound; at a tolerance 1e5 times looser
+    # (rtol 5e-5) some do, and exactly those are flagged.
+    for integrator, some in (({}, False), ({"rtol": 5e-5, "atol": 5e-5}, True)):
+        job = _job(tmp_path, integrator=integrator, grid={"resolution": [24, 24], "tile": 24})
+        tile = plan_tiles(job.grid)[0]
+        theta1, theta2 = tile_centres(job.grid, tile)
+        flip_time, states = kernels.flip_times(
+            theta1, theta2, **job.kernel_kwargs(), with_states=True
+        )
+        error = energy_error(theta1, theta2, states, job.physics.pendulum())
+        flags = compute_tile(job, tile, job_metrics(job))["certainty"].ravel()
+        with np.errstate(invalid="ignore"):
+            np.testing.assert_array_equal((flags & FLAG_ENERGY) != 0, error > 1e-6)
+        assert bool((flags & FLAG_ENERGY).any()) == some
+        assert np.isnan(error[kernels.never_flips(theta1, theta2)]).all()
+    # Energy is H = T + V of the state: a state at rest where it started has no error.
+    start = np.array([[0.0, 0.1, 1.0, 2.0, 0.0, 0.0, 0.0, 0.0]])
+    assert energy_error(np.array([1.0]), np.array([2.0]), start, kernels.Pendulum()) == [0.0]
 
 
 def test_a_default_job_keeps_its_hash_and_its_chunk_bytes(tmp_path: Path) -> None:

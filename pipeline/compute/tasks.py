@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from pipeline.config import Job
 from pipeline.errors import RunFailed
-from pipeline.metrics import Metric, compute_metric, compute_order, job_metrics
+from pipeline.metrics import SCRATCH, Metric, compute_metric, compute_order, job_metrics
 from pipeline.store import job_store, store_arrays, write_tile
 from pipeline.tiling import Tile, TileTask, tile_centres
 
@@ -55,7 +55,8 @@ def compute_tile(job: Job, tile: Tile, metrics: Sequence[Metric]) -> dict[str, n
                 f"tile (row {tile.row}, col {tile.col}; cells {tile.row_start}:{tile.row_stop} x "
                 f"{tile.col_start}:{tile.col_stop}) not written: {exc}"
             ) from None
-    return {name: array.reshape(tile.shape) for name, array in values.items()}
+    stored = {name: array for name, array in values.items() if not name.startswith(SCRATCH)}
+    return {name: array.reshape(tile.shape) for name, array in stored.items()}
 
 
 def compute_task(task: TileTask, job: Job) -> TaskStats:

@@ -8,6 +8,7 @@ cells whose flip time a shifted start or a looser tolerance changes.
 
 from pipeline.metrics.base import (
     DONE_ARRAY,
+    SCRATCH,
     ArraySpec,
     Metric,
     compute_metric,
@@ -26,6 +27,7 @@ from pipeline.metrics.certainty import (
 )
 from pipeline.metrics.flip_time import (
     FLIP_TIME,
+    LAST_STATES,
     STATUS_CANNOT_FLIP,
     STATUS_FLIPPED,
     STATUS_MEANINGS,
@@ -44,6 +46,8 @@ __all__ = [
     "FLAG_MEANINGS",
     "FLAG_START",
     "FLIP_TIME",
+    "LAST_STATES",
+    "SCRATCH",
     "STATUS_CANNOT_FLIP",
     "STATUS_FLIPPED",
     "STATUS_MEANINGS",

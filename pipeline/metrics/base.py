@@ -13,6 +13,7 @@ from pipeline.config import Job
 
 __all__ = [
     "DONE_ARRAY",
+    "SCRATCH",
     "ArraySpec",
     "Metric",
     "compute_metric",
@@ -26,6 +27,8 @@ Cells = npt.NDArray[np.float64]
 # The array that marks cells done (non-zero once computed): a tile counts as done when all its
 # cells are, so it is written last. Exactly one metric of a job holds it.
 DONE_ARRAY = "status"
+# Computed values whose names start with this are passed to later metrics, never stored.
+SCRATCH = "_"
 
 
 @dataclass(frozen=True)
@@ -65,7 +68,8 @@ class Metric:
     theta2, values)` lists what contradicts itself in a finished tile's stored values (for
     `dpfractal verify`); None when the arrays carry no rule to check. A metric that reads other
     metrics' arrays of the same tile names them in `uses`; it is computed after them and called
-    as `compute(job, theta1, theta2, {name: values})`.
+    as `compute(job, theta1, theta2, {name: values})`. A computed name starting with
+    SCRATCH ("_") is for such later metrics only: never reshaped, stored or checked.
     """
 
     name: str

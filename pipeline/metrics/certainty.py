@@ -3,8 +3,10 @@
 Two more integrations per cell, each stopping at the flip like the main one: from the start
 moved by epsilon along (1, 1)/sqrt 2, and from the start at tolerances `loose_factor` times
 looser. A cell whose verdict or flip time (beyond `time_tolerance`) changes under either is
-flagged; 0 means neither changed it. Island cells cost nothing (the kernel skips them) unless
-the moved start leaves the island, which is then integrated like any other.
+flagged; so is one whose main integration ends with an energy error over `energy_bound` (read
+from the flip-time metric's last states, no integration). 0 means none of these. Island cells
+cost nothing (the kernel skips them) unless the moved start leaves the island, which is then
+integrated like any other.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy.typing as npt
 import kernels
 from pipeline.config import Job
 from pipeline.metrics.base import ArraySpec, Cells, Metric
+from pipeline.metrics.flip_time import LAST_STATES
 
 __all__ = [
     "CERTAINTY",
@@ -27,6 +30,7 @@ __all__ = [
     "FLAG_START",
     "CERTAINTY_PENDING",
     "changed",
+    "energy_error",
     "shifted_starts",
 ]
 
@@ -68,6 +72,22 @@ def changed(
     return (flipped != other_flipped) | (flipped & other_flipped & far)
 
 
+def energy_error(
+    theta1: Cells, theta2: Cells, states: npt.NDArray[np.float64], physics: kernels.Pendulum
+) -> npt.NDArray[np.float64]:
+    """|H(state) - H(start)| / Q per cell: states as kernels.STATE_FIELDS rows, starts at rest.
+
+    Q = g m2 a2 (J) is the second arm's energy scale (m g l for point masses); NaN where the
+    kernel integrated nothing (the island, starts over the top).
+    """
+    column = {name: states[:, k] for k, name in enumerate(kernels.STATE_FIELDS)}
+    now = kernels.energy(
+        column["theta1"], column["theta2"], column["omega1"], column["omega2"], physics
+    )
+    start = kernels.energy(theta1, theta2, 0.0, 0.0, physics)
+    return np.abs(now - start) / physics.coefficients()[4]
+
+
 def _compute(
     job: Job, theta1: Cells, theta2: Cells, given: Mapping[str, npt.NDArray]
 ) -> Mapping[str, npt.NDArray]:
@@ -79,6 +99,9 @@ def _compute(
     looser = kernels.flip_times(theta1, theta2, **(kwargs | loose))
     flags = np.where(changed(flip_time, moved, settings.time_tolerance), FLAG_START, 0)
     flags |= np.where(changed(flip_time, looser, settings.time_tolerance), FLAG_INTEGRATION, 0)
+    error = energy_error(theta1, theta2, given[LAST_STATES], job.physics.pendulum())
+    with np.errstate(invalid="ignore"):  # NaN (nothing integrated) is no error
+        flags |= np.where(error > settings.energy_bound, FLAG_ENERGY, 0)
     return {"certainty": flags.astype(np.uint8)}
 
 
@@ -111,7 +134,7 @@ CERTAINTY = Metric(
         ),
     ),
     compute=_compute,
-    uses=("flip_time",),
+    uses=("flip_time", LAST_STATES),
     skip=_skip,
     check=_check,
 )

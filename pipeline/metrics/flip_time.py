@@ -13,6 +13,7 @@ from pipeline.metrics.base import DONE_ARRAY, ArraySpec, Cells, Metric
 
 __all__ = [
     "FLIP_TIME",
+    "LAST_STATES",
     "STATUS_CANNOT_FLIP",
     "STATUS_FLIPPED",
     "STATUS_MEANINGS",
@@ -27,6 +28,9 @@ STATUS_NO_FLIP = 2
 STATUS_CANNOT_FLIP = 3
 STATUS_MEANINGS = {"0": "pending", "1": "flipped", "2": "no flip by t_max", "3": "cannot flip"}
 STATUS_CODES = {int(code) for code in STATUS_MEANINGS}
+# Scratch for later metrics of the same tile (never stored): each cell's integrator state at
+# the start of its last accepted step (kernels.STATE_FIELDS; NaN where nothing was integrated).
+LAST_STATES = "_last_states"
 
 
 def status_codes(
@@ -52,8 +56,11 @@ def _island(job: Job, theta1: Cells, theta2: Cells) -> npt.NDArray[np.bool_]:
 
 
 def _compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray]:
-    flip_time = kernels.flip_times(theta1, theta2, **job.kernel_kwargs())
-    return {"flip_time": flip_time, "status": status_codes(flip_time, _island(job, theta1, theta2))}
+    # The kernel fills the states whether or not it hands them back: the flip times are the
+    # same bits either way (tests/test_metrics.py), and the certainty layer reads the states.
+    flip_time, states = kernels.flip_times(theta1, theta2, **job.kernel_kwargs(), with_states=True)
+    status = status_codes(flip_time, _island(job, theta1, theta2))
+    return {"flip_time": flip_time, "status": status, LAST_STATES: states}
 
 
 def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDArray]) -> list[str]:
