@@ -50,6 +50,8 @@ def test_a_smooth_boundary_gives_dimension_one_and_no_fat_part() -> None:
     assert fit.alpha == pytest.approx(1.0, abs=0.05) and fit.dimension == pytest.approx(1.0, 0.05)
     assert fit.alpha_error < 0.05
     assert fit.f0 < 3 * fit.f0_error + 1e-7
+    assert fit.f0_bound < 3e-4 and fit.f0_bound >= fit.fractions[-1]
+    assert all(abs(a - 1) < 0.15 for a in fit.local_alpha[:4]), fit.local_alpha  # many counts
 
 
 def test_a_cantor_boundary_gives_its_dimension() -> None:

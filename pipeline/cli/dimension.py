@@ -100,6 +100,10 @@ def dimension(
     console.print(f"fat fractal f = f₀ + A ε^β: f₀ = {fit.f0:.3g} ± {fit.f0_error:.2g} "
                   f"({fit.f0_significance:.1f} σ), A = {fit.amplitude:.3g}, "
                   f"β = {fit.beta:.3f} ± {fit.beta_error:.3f}")  # fmt: skip
+    local = ", ".join(f"{e:.2g}: {a:.2f}" for e, a in zip(fit.epsilons[1:], fit.local_alpha,
+                                                           strict=False))  # fmt: skip
+    console.print(f"local α (slope over two steps of ε, at its middle ε): {local}")
+    console.print(f"f₀ ≤ {fit.f0_bound:.3g} (95 %, from f at the smallest ε alone)")
     fat = fit.f0_significance > 3
     console.print("f₀ > 0 at 3 σ: " + ("yes, a fat fractal" if fat else "no, not at this ε"))
     folder = default_out(store, out)
@@ -108,7 +112,8 @@ def dimension(
     summary = {
         "window": name, "samples": samples, "epsilons": fit.epsilons, "fractions": fit.fractions,
         "alpha": fit.alpha, "alpha_error": fit.alpha_error, "dimension": fit.dimension,
-        "f0": fit.f0, "f0_error": fit.f0_error, "amplitude": fit.amplitude, "beta": fit.beta,
+        "f0": fit.f0, "f0_error": fit.f0_error, "f0_bound": fit.f0_bound,
+        "local_alpha": fit.local_alpha, "amplitude": fit.amplitude, "beta": fit.beta,
         "beta_error": fit.beta_error, "box_sizes": counted and counted.sizes,
         "box_counts": counted and counted.mixed,
         "box_dimension": counted and counted.dimension,

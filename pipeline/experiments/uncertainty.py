@@ -74,6 +74,21 @@ class UncertaintyFit:
         return 2.0 - self.alpha
 
     @property
+    def f0_bound(self) -> float:
+        """A one-sided 95 % upper bound on f0 that needs no fit: f0 <= f(eps) for every eps
+        (A >= 0), so f at the smallest eps plus 1.645 binomial standard errors.
+        """
+        k = int(np.argmin(self.epsilons))
+        f = self.fractions[k]
+        return f + 1.645 * math.sqrt(max(f * (1 - f), 1 / self.samples) / self.samples)
+
+    @property
+    def local_alpha(self) -> tuple[float, ...]:
+        """The slope of log f against log eps between every eps and the one two steps on."""
+        eps, f = np.log(self.epsilons), np.log(np.maximum(self.fractions, 1e-300))
+        return tuple(float((f[k + 2] - f[k]) / (eps[k + 2] - eps[k])) for k in range(len(eps) - 2))
+
+    @property
     def f0_significance(self) -> float:
         """f0 in units of its standard error (inf when the error is 0 and f0 > 0)."""
         if self.f0_error > 0:

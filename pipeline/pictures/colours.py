@@ -22,10 +22,10 @@ SCHEMES: tuple[Scheme, ...] = ("log", "linear", "heyl")
 
 NO_FLIP_RGBA = (0, 0, 0, 255)
 PENDING_RGBA = (128, 128, 128, 255)
-# Cells the certainty layer flags are drawn towards this light grey (lighter than "pending"),
-# by FLAGGED_WEIGHT times the pixel's flagged fraction: a faint trace of the colour stays.
-FLAGGED_RGBA = (225, 225, 225, 255)
-FLAGGED_WEIGHT = 0.85
+# Cells the certainty layer flags are drawn towards this dark grey (darker than "pending", and
+# it stands out on the palette's bright late flips), by the pixel's fraction of flagged cells.
+FLAGGED_RGBA = (70, 70, 70, 255)
+FLAGGED_WEIGHT = 1.0
 # Heyl's bands in units of sqrt(l/g), and his colours for them (green, red, purple, blue).
 HEYL_BANDS = (10.0, 100.0, 1000.0, 10000.0)
 HEYL_RGB = ((0, 170, 0), (210, 30, 30), (150, 40, 170), (30, 80, 220))
