@@ -31,7 +31,8 @@ from pydantic import (
 
 import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
-from pipeline.config_file import format_validation_error, read_config_file, resolve_paths
+from pipeline.chaos_settings import Chaos, check_chaos_used
+from pipeline.config_file import describe_errors, read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
 from pipeline.metric_config import DEFAULT_METRICS, Certainty, MetricName, check_metrics
@@ -203,6 +204,8 @@ class Job(_Model):
     grid: Grid
     integrator: Integrator = Integrator()
     metrics: Annotated[tuple[MetricName, ...], AfterValidator(check_metrics)] = DEFAULT_METRICS
+    chaos: Chaos = Chaos()
+    _chaos_used = model_validator(mode="after")(check_chaos_used)
     certainty: Certainty = Certainty()
     store: Path | str
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
@@ -221,7 +224,7 @@ class Job(_Model):
         config = self.model_dump(mode="json")
         config["store_options"] = public_options(self.store_options)
         if "certainty" not in self.metrics:
-            del config["certainty"]  # a default job's saved config stays as it always was
+            del config["certainty"]  # its settings are not the job's unless it is chosen
         return config
 
     def result_spec(self) -> dict[str, Any]:
@@ -243,14 +246,14 @@ class Job(_Model):
         } | self._metrics_spec()
 
     def _metrics_spec(self) -> dict[str, Any]:
-        # Left out for the default, so a flip-time-only job keeps the hash it always had; a
-        # metric's settings count only when the metric is chosen.
+        # Left out for the default, so a flip-time-only job keeps the hash it always had.
         if self.metrics == DEFAULT_METRICS:
             return {}
-        spec: dict[str, Any] = {"metrics": sorted(self.metrics)}
-        if "certainty" in self.metrics:
-            spec["certainty"] = self.certainty.model_dump(mode="json")
-        return spec
+        return (
+            {"metrics": sorted(self.metrics)}
+            | self.chaos.spec(self.metrics, self.physics)
+            | self.certainty.spec(self.metrics)
+        )
 
     def result_hash(self) -> str:
         """sha256 of the canonical JSON of `result_spec()`."""
@@ -290,4 +293,4 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
     try:
         return Job.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc)) from None
+        raise ConfigError(describe_errors(exc)) from None

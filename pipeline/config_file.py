@@ -1,5 +1,6 @@
 """Reading a job's YAML file: any file a user points at is read into plain data or refused in
-one line (too large, not UTF-8, not YAML, nested too deeply), never a traceback.
+one line (too large, not UTF-8, not YAML, nested too deeply), never a traceback; and what is
+wrong with the data, field by field.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ __all__ = [
     "MAX_BYTES",
     "MAX_DEPTH",
     "MAX_NODES",
-    "format_validation_error",
+    "describe_errors",
     "read_config_file",
     "resolve_paths",
 ]
@@ -96,8 +97,8 @@ def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     return data
 
 
-def format_validation_error(error: ValidationError) -> str:
-    """A pydantic error as lines of `dotted.field: message`."""
+def describe_errors(error: ValidationError) -> str:
+    """One line per validation error, each starting with the dotted field path."""
     lines = []
     for item in error.errors():
         path = ""

@@ -6,14 +6,14 @@ their settings grow in one place; `pipeline/metrics/selection.py` maps each name
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = ["DEFAULT_METRICS", "Certainty", "MetricName", "check_metrics"]
 
 # The per-cell quantities a job can store (pipeline/metrics/selection.py has their Metrics).
-MetricName = Literal["flip_time", "certainty"]
+MetricName = Literal["flip_time", "lyapunov", "megno", "flips", "certainty"]
 DEFAULT_METRICS: tuple[str, ...] = ("flip_time",)
 
 
@@ -39,3 +39,7 @@ class Certainty(BaseModel):
     loose_factor: Annotated[float, Field(gt=1, le=1e6, allow_inf_nan=False, strict=True)] = 20.0
     time_tolerance: Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)] = 0.01
     energy_bound: Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)] = 1e-6
+
+    def spec(self, metrics: tuple[str, ...]) -> dict[str, Any]:
+        """{"certainty": these settings} for a result spec, or {} when the metric is not chosen."""
+        return {"certainty": self.model_dump(mode="json")} if "certainty" in metrics else {}

@@ -137,10 +137,10 @@ def test_a_default_job_keeps_its_hash_and_its_chunk_bytes(tmp_path: Path) -> Non
     other = _job(tmp_path, certainty={"epsilon": 1e-4})
     assert other.result_hash() != layered.result_hash()
     with_layer, without = chunk_bytes(_run(layered)), chunk_bytes(_run(plain))
-    # The layer changes nothing of flip_time and status, chunk for chunk.
-    assert {k.split("/", 1)[1]: v for k, v in with_layer.items()} == {
-        k.split("/", 1)[1]: v for k, v in without.items()
-    }
+    # The layer changes nothing of the other arrays, chunk for chunk.
+    assert any(key.startswith("certainty/") for key in with_layer)
+    assert {k: v for k, v in with_layer.items() if not k.startswith("certainty/")} == without
+    assert {key.split("/")[0] for key in without} >= {"flip_time", "status"}
 
 
 def test_the_store_holds_the_flags_their_meanings_and_epsilon(tmp_path: Path) -> None:
@@ -156,7 +156,8 @@ def test_the_store_holds_the_flags_their_meanings_and_epsilon(tmp_path: Path) ->
     ]
     attributes = read_attributes(job_store(job))
     assert attributes["result_spec"]["certainty"]["epsilon"] == 1e-2
-    assert [spec.name for spec in store_arrays(job)] == ["certainty", "flip_time", "status"]
+    names = [spec.name for spec in store_arrays(job)]
+    assert names[0] == "certainty" and names[-1] == "status"  # the layer before the marker
     flags = np.asarray(array[:])
     assert set(np.unique(flags)) <= {0, 1, 2, 3} and (flags & FLAG_START).any()
     # Mirrored tiles were written from their partners; a fresh computation of every tile

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -12,6 +12,7 @@ from pipeline.locations import Location, parse_location
 
 __all__ = [
     "VIDEO_FORMATS",
+    "CertaintyOpt",
     "CmapOpt",
     "CommandError",
     "FormatOpt",
@@ -24,6 +25,7 @@ __all__ = [
     "StoreArg",
     "WorkersOpt",
     "ZoomNameArg",
+    "check_certainty",
     "check_video",
     "store_option",
 ]
@@ -75,6 +77,9 @@ SpanOpt = Annotated[
     typer.Option(help="Flip times (s) at the two ends of the palette (default: √(l/g) to t_max)."),
 ]
 IslandOpt = Annotated[bool, typer.Option("--island", help="Draw the energy island's boundary.")]
+CertaintyOpt = Annotated[
+    bool, typer.Option("--certainty", help="Grey the cells the certainty layer flags.")
+]
 FormatOpt = Annotated[str, typer.Option("--format", help="mp4 (H.264, 30 fps by default) or gif.")]
 FpsOpt = Annotated[int, typer.Option(help="Frames per second of an MP4.")]
 VIDEO_FORMATS = ("mp4", "gif")
@@ -86,3 +91,24 @@ def check_video(video_format: str, fps: int) -> None:
         raise CommandError(f"--format: expected mp4 or gif, got {video_format!r}")
     if not 1 <= fps <= 240:
         raise CommandError(f"--fps: expected 1 to 240, got {fps}")
+
+
+def check_certainty(
+    store: Location | str,
+    levels: list[Any],
+    certainty: bool,
+    t_max: float | None,
+    metric: str,
+) -> None:
+    """CommandError unless --certainty can be drawn: a layer in the store, the flip map, its
+    own horizon (the flags were computed at the stored t_max).
+    """
+    if not certainty:
+        return
+    if "certainty" not in levels[0]:
+        raise CommandError(
+            f"--certainty: {store} holds no certainty layer "
+            "(compute it with `metrics: [flip_time, certainty]` in the job)"
+        )
+    if t_max is not None or metric != "flip_time":
+        raise CommandError("--certainty: drawn on the flip map at its stored horizon only")

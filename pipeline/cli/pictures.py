@@ -12,6 +12,7 @@ import typer
 
 from pipeline.angles import parse_angle
 from pipeline.cli.options import (
+    CertaintyOpt,
     CmapOpt,
     CommandError,
     FormatOpt,
@@ -21,6 +22,7 @@ from pipeline.cli.options import (
     SchemeOpt,
     SpanOpt,
     StoreArg,
+    check_certainty,
     check_video,
 )
 from pipeline.cli.progress import console, step_bar
@@ -75,28 +77,41 @@ def render(
     theta2: Annotated[
         tuple[str, str] | None, typer.Option(help="Explicit window along θ2.")
     ] = None,
-    certainty: Annotated[
-        bool,
+    t_max: Annotated[
+        float | None,
         typer.Option(
-            "--certainty", help="Grey the cells the certainty layer flags (not to be trusted)."
+            "--t-max", help="Show the map at a shorter horizon (s): no integration needed."
         ),
-    ] = False,
+    ] = None,
+    metric: Annotated[
+        str,
+        typer.Option(help="The stored array to draw: flip_time, lyapunov, megno or flips."),
+    ] = "flip_time",
+    certainty: CertaintyOpt = False,
 ) -> None:
-    """Render the flip-time map of a store to PNGs (plus a colour key), through datashader."""
+    """Render the flip-time map (or another stored metric) of a store to PNGs, plus a key."""
     levels, info = open_store_map(store)
-    if certainty and "certainty" not in levels[0]:
-        raise CommandError(
-            f"--certainty: {store} holds no certainty layer "
-            "(compute it with `metrics: [flip_time, certainty]` in the job)"
-        )
-    scale = colour_scale(info, scheme, cmap, span)
+    check_certainty(store, levels, certainty, t_max, metric)
+    if t_max is not None:
+        if metric != "flip_time":
+            raise CommandError("--t-max: only the flip map has shorter horizons to show")
+        from pipeline.pictures import at_shorter_horizon
+
+        try:
+            levels, info = at_shorter_horizon(levels, info, t_max)
+        except ValueError as exc:
+            raise CommandError(f"--t-max: {exc}") from None
     window, label = _choose_window(info, zoom, theta1, theta2)
     # A window renders at full stored resolution unless sizes are asked for.
     sizes = list(size) if size else ([] if label else DEFAULT_SIZES)
-    write_renders(
-        store, levels, info, scale, out, sizes, native or bool(label), island, window, label,
-        certainty=certainty,
-    )  # fmt: skip
+    native = native or bool(label)
+    if metric != "flip_time":
+        from pipeline.cli.chaos import write_metric_renders
+
+        write_metric_renders(store, levels, info, metric, out, sizes, native, window, label)
+        return
+    scale = colour_scale(info, scheme, cmap, span)
+    write_renders(store, levels, info, scale, out, sizes, native, island, window, label, certainty)
 
 
 def write_renders(
@@ -112,10 +127,7 @@ def write_renders(
     label: str | None = None,
     certainty: bool = False,
 ) -> None:
-    """Render whole-map (or window) PNGs at the sizes asked for, plus the colour key.
-
-    With `certainty`, the cells the store's certainty layer flags are greyed.
-    """
+    """Render whole-map (or window) PNGs at the sizes asked for (flags greyed), plus the key."""
     from pipeline.pictures import (
         Frame,
         cells_window,
@@ -221,7 +233,10 @@ def pyramid(
 @reads_store
 def evolution(
     store: StoreArg,
-    frames: Annotated[int, typer.Option(help="Frames: horizons t_k = k t_max / frames.")] = 40,
+    frames: Annotated[
+        int,
+        typer.Option(help="Frames: horizons t_k = k t_max / frames, or log-spaced (--spacing)."),
+    ] = 40,
     size: Annotated[int, typer.Option(help="Longer side of the frames (px).")] = 512,
     scheme: SchemeOpt = "log",
     cmap: CmapOpt = "bmy",
@@ -229,6 +244,13 @@ def evolution(
     out: OutOpt = None,
     video_format: FormatOpt = "mp4",
     fps: FpsOpt = 30,
+    spacing: Annotated[
+        str,
+        typer.Option(
+            help="linear, or log: horizons spaced evenly in log t from the map's first horizon "
+            "(for a map extended over decades)."
+        ),
+    ] = "linear",
 ) -> None:
     """Animate the map as the horizon grows, from the stored map alone (no integration)."""
     from pipeline.pictures import (
@@ -237,6 +259,7 @@ def evolution(
         captioned,
         choose_level,
         evolution_frames,
+        evolution_horizons,
         fit_size,
         write_gif,
         write_mp4,
@@ -249,7 +272,11 @@ def evolution(
     scale = colour_scale(info, scheme, cmap, span)
     frame = Frame(info.extent, *fit_size(info.shape, min(size, max(info.shape))))
     classes, u = aggregate_map(choose_level(levels, frame)["flip_time"], frame, scale)
-    horizons = [info.t_max * (k + 1) / frames for k in range(frames)]
+    rungs = [rung.get("t_max") for rung in levels[0].attrs.get("horizons", [])]
+    try:
+        horizons = evolution_horizons(info, frames, spacing, rungs[0] if rungs else None)
+    except ValueError as exc:
+        raise CommandError(f"--spacing: {exc}") from None
     images = [image[::-1] for image in evolution_frames(classes, u, scale, horizons)]
     captions = [f"flipped by t = {t:.3g} s" for t in horizons]
     target = default_out(store, out) / f"{stem(store)}-evolution-{scheme}.{video_format}"

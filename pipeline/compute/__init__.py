@@ -10,10 +10,12 @@ from pipeline.compute.cluster import (
     local_cluster,
     tasks_on_scheduler,
 )
+from pipeline.compute.extension import ExtensionRefused, check_extension
 from pipeline.compute.sampling import SampleBatch, SampleResult, compute_batch, uncertain_starts
 from pipeline.compute.scheduler import (
     ProgressReporter,
     RunSummary,
+    extend_job,
     plan_job,
     run_job,
     run_tasks,
@@ -32,6 +34,7 @@ from pipeline.compute.verification import (
 
 __all__ = [
     "ClusterUnreachable",
+    "ExtensionRefused",
     "ProgressReporter",
     "RunSummary",
     "SampleBatch",
@@ -40,10 +43,12 @@ __all__ = [
     "TaskStats",
     "TileCheck",
     "VerifyReport",
+    "check_extension",
     "check_tile",
     "cluster_client",
     "compute_batch",
     "compute_task",
+    "extend_job",
     "local_cluster",
     "mark_pending",
     "plan_job",

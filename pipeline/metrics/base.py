@@ -35,6 +35,10 @@ SCRATCH = "_"
 class ArraySpec:
     """One per-cell zarr array: its name, dtype, fill value (= not computed) and attributes.
 
+    `fields` names the values of a cell that holds several (a trailing axis, written in one
+    chunk per tile); `mirror_sign` says, per field, how a value changes under the point mirror
+    (th1, th2) -> (-th1, -th2): -1 for an angle or a rate of the state, 1 (the default, also
+    when empty) for what the mirror keeps.
     `flags`, for an array of bit flags, pairs each bit with its meaning ((1, "start-sensitive"),
     ...); they become CF's `flag_masks` and `flag_meanings` attributes.
     """
@@ -44,13 +48,26 @@ class ArraySpec:
     fill_value: float | int
     long_name: str
     units: str | None = None
+    fields: tuple[str, ...] = ()
+    mirror_sign: tuple[int, ...] = ()
     flags: tuple[tuple[int, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.mirror_sign and len(self.mirror_sign) != max(1, len(self.fields)):
+            raise ValueError(f"{self.name}: one mirror sign per field")
+
+    @property
+    def cell_shape(self) -> tuple[int, ...]:
+        """The shape of one cell's values: () for one value, (len(fields),) for several."""
+        return (len(self.fields),) if self.fields else ()
 
     def attributes(self) -> dict[str, Any]:
         """The array's zarr attributes."""
         attributes: dict[str, Any] = {"long_name": self.long_name}
         if self.units:
             attributes["units"] = self.units
+        if self.fields:
+            attributes["fields"] = list(self.fields)
         if self.flags:
             attributes["flag_masks"] = [bit for bit, _ in self.flags]
             attributes["flag_meanings"] = " ".join(what.replace(" ", "_") for _, what in self.flags)

@@ -5,12 +5,19 @@ from __future__ import annotations
 from pipeline.config import Job
 from pipeline.metrics.base import Metric
 from pipeline.metrics.certainty import CERTAINTY
+from pipeline.metrics.chaos import FLIPS, LYAPUNOV, MEGNO
 from pipeline.metrics.flip_time import FLIP_TIME
 
 __all__ = ["job_metrics"]
 
 # One entry per name of `pipeline.config.MetricName`; tests/test_metrics.py checks they match.
-_BY_NAME: dict[str, Metric] = {"flip_time": FLIP_TIME, "certainty": CERTAINTY}
+_BY_NAME: dict[str, Metric] = {
+    "flip_time": FLIP_TIME,
+    "lyapunov": LYAPUNOV,
+    "megno": MEGNO,
+    "flips": FLIPS,
+    "certainty": CERTAINTY,
+}
 
 
 def job_metrics(job: Job) -> tuple[Metric, ...]:

@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
 import xarray as xr
 
 import kernels
 from pipeline.config import ConfigError, Job, load_job
+from pipeline.metrics import DONE_ARRAY, HORIZON, STATUS_FLIPPED, STATUS_NO_FLIP
 from pipeline.pictures.colours import ColourScale, Scheme
 from pipeline.pictures.geometry import Window, cells_window
 from pipeline.store import StoreError, StoreLocation, open_store
 
-__all__ = ["MapInfo", "open_map", "read_map_info"]
+__all__ = ["MapInfo", "at_horizon", "at_shorter_horizon", "open_map", "read_map_info"]
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,11 @@ class MapInfo:
 
 
 def open_map(location: StoreLocation) -> xr.Dataset:
-    """Open a store's root (level 0) lazily; StoreError if it is not a flip-time store."""
+    """Open a store's root (level 0) lazily; StoreError if it is not a flip-time store.
+
+    Each cell is shown at its own horizon: while an extension runs, a cell still at the old
+    horizon whose new flip time has landed reads as not flipped, as at that horizon.
+    """
     store = open_store(location)
     if not store.exists():
         raise StoreError(f"{store.location}: no such store")
@@ -68,7 +75,30 @@ def open_map(location: StoreLocation) -> xr.Dataset:
         raise StoreError(f"{store.location}: not a zarr store ({exc})") from None
     if "flip_time" not in dataset or dataset["flip_time"].dims != ("theta2", "theta1"):
         raise StoreError(f"{store.location}: no flip_time array with dimensions (theta2, theta1)")
-    return dataset
+    return at_horizon(dataset)
+
+
+def at_horizon(dataset: xr.Dataset, t_max: float | None = None) -> xr.Dataset:
+    """flip_time and status of each cell as of its `horizon`, or of an earlier `t_max` (s).
+
+    Lazy. A shorter horizon needs no integration: a cell flipped by t_max exactly when its
+    first flip time is at most t_max.
+    """
+    if DONE_ARRAY not in dataset or (HORIZON not in dataset and t_max is None):
+        return dataset
+    flip_time = dataset["flip_time"]
+    horizon = dataset[HORIZON] if HORIZON in dataset else xr.full_like(flip_time, np.inf)
+    if t_max is not None:
+        horizon = np.minimum(horizon, t_max)
+    # In the stored precision: a flip just before t_max may round up to float32(t_max).
+    beyond = flip_time > horizon.astype(flip_time.dtype)
+    status = dataset[DONE_ARRAY]
+    return dataset.assign(
+        flip_time=flip_time.where(~beyond, np.inf).assign_attrs(flip_time.attrs),
+        status=status.where(~(beyond & (status == STATUS_FLIPPED)), STATUS_NO_FLIP)
+        .astype(status.dtype)
+        .assign_attrs(status.attrs),
+    )
 
 
 def read_map_info(dataset: xr.Dataset) -> MapInfo:
@@ -81,3 +111,19 @@ def read_map_info(dataset: xr.Dataset) -> MapInfo:
     except ConfigError as exc:
         raise StoreError(f"the store's attributes do not describe its job ({exc})") from None
     return MapInfo(job=job, shape=tuple(dataset["flip_time"].shape), extent=cells_window(dataset))
+
+
+def at_shorter_horizon(
+    levels: list[xr.Dataset], info: MapInfo, t_max: float
+) -> tuple[list[xr.Dataset], MapInfo]:
+    """The map as of an earlier horizon t_max (s), from its full-resolution level alone (a
+    coarser level's blocks mix flip times, so they cannot say which flipped by t_max).
+
+    ValueError for a t_max beyond what the map holds (that needs `dpfractal extend`).
+    """
+    if not (0 < t_max <= info.t_max):
+        longer = f"; a longer one: dpfractal extend STORE --t-max {t_max:g}" if t_max > 0 else ""
+        raise ValueError(f"the map holds flips up to {info.t_max:g} s, got {t_max:g}{longer}")
+    flip = info.job.flip.model_copy(update={"t_max": t_max})
+    job = info.job.model_copy(update={"flip": flip})
+    return [at_horizon(levels[0], t_max)], dataclasses.replace(info, job=job)
