@@ -10,8 +10,9 @@ many unflagged cells agree with the reference flip time (goal: >= 99.99 %).
 
     python scripts/check_certainty.py --cells 20000 [--workers 2] [--cache DIR]
 
-The reference takes about an hour on 2 cores (it resumes from its partial cache if stopped);
-it is cached under --cache (default ~/.cache/dpfractal) and read from there afterwards.
+The reference takes about an hour and a half on 2 shared cores (it resumes from its partial
+cache if stopped); it is cached under --cache (default ~/.cache/dpfractal) and read from there
+afterwards. The one for 20,000 cells, seed 1, is committed: --cache scripts/reference.
 """
 
 import argparse
