@@ -35,9 +35,11 @@ from pipeline.chaos_settings import Chaos, check_chaos_used
 from pipeline.config_file import describe_errors, read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
+from pipeline.metric_config import DEFAULT_METRICS, Certainty, MetricName, check_metrics
 
 __all__ = [
     "AngleRange",
+    "Certainty",
     "Cluster",
     "ConfigError",
     "Flip",
@@ -188,19 +190,6 @@ class Zoom(_Model):
 StoreOption = StrictStr | StrictBool | StrictInt | StrictFloat
 
 
-# The per-cell quantities a job can store (pipeline/metrics/selection.py has their Metrics).
-MetricName = Literal["flip_time", "lyapunov", "megno", "flips"]
-DEFAULT_METRICS: tuple[str, ...] = ("flip_time",)
-
-
-def _check_metrics(names: tuple[str, ...]) -> tuple[str, ...]:
-    if "flip_time" not in names:
-        raise ValueError("must include flip_time (its status array marks cells done)")
-    if len(set(names)) != len(names):
-        raise ValueError(f"names a metric twice: {list(names)}")
-    return names
-
-
 class Job(_Model):
     """One map to compute.
 
@@ -214,9 +203,10 @@ class Job(_Model):
     flip: Flip
     grid: Grid
     integrator: Integrator = Integrator()
-    metrics: Annotated[tuple[MetricName, ...], AfterValidator(_check_metrics)] = DEFAULT_METRICS
+    metrics: Annotated[tuple[MetricName, ...], AfterValidator(check_metrics)] = DEFAULT_METRICS
     chaos: Chaos = Chaos()
     _chaos_used = model_validator(mode="after")(check_chaos_used)
+    certainty: Certainty = Certainty()
     store: Path | str
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
     cluster: Cluster = Cluster(workers=2)
@@ -233,6 +223,8 @@ class Job(_Model):
         """The job as JSON-ready data to keep in its store: without any credential."""
         config = self.model_dump(mode="json")
         config["store_options"] = public_options(self.store_options)
+        if "certainty" not in self.metrics:
+            del config["certainty"]  # its settings are not the job's unless it is chosen
         return config
 
     def result_spec(self) -> dict[str, Any]:
@@ -257,7 +249,11 @@ class Job(_Model):
         # Left out for the default, so a flip-time-only job keeps the hash it always had.
         if self.metrics == DEFAULT_METRICS:
             return {}
-        return {"metrics": sorted(self.metrics)} | self.chaos.spec(self.metrics, self.physics)
+        return (
+            {"metrics": sorted(self.metrics)}
+            | self.chaos.spec(self.metrics, self.physics)
+            | self.certainty.spec(self.metrics)
+        )
 
     def result_hash(self) -> str:
         """sha256 of the canonical JSON of `result_spec()`."""

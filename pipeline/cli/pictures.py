@@ -12,6 +12,7 @@ import typer
 
 from pipeline.angles import parse_angle
 from pipeline.cli.options import (
+    CertaintyOpt,
     CmapOpt,
     CommandError,
     FormatOpt,
@@ -21,6 +22,7 @@ from pipeline.cli.options import (
     SchemeOpt,
     SpanOpt,
     StoreArg,
+    check_certainty,
     check_video,
 )
 from pipeline.cli.progress import console, step_bar
@@ -85,9 +87,11 @@ def render(
         str,
         typer.Option(help="The stored array to draw: flip_time, lyapunov, megno or flips."),
     ] = "flip_time",
+    certainty: CertaintyOpt = False,
 ) -> None:
     """Render the flip-time map (or another stored metric) of a store to PNGs, plus a key."""
     levels, info = open_store_map(store)
+    check_certainty(store, levels, certainty, t_max, metric)
     if t_max is not None:
         if metric != "flip_time":
             raise CommandError("--t-max: only the flip map has shorter horizons to show")
@@ -100,16 +104,14 @@ def render(
     window, label = _choose_window(info, zoom, theta1, theta2)
     # A window renders at full stored resolution unless sizes are asked for.
     sizes = list(size) if size else ([] if label else DEFAULT_SIZES)
+    native = native or bool(label)
     if metric != "flip_time":
         from pipeline.cli.chaos import write_metric_renders
 
-        native = native or bool(label)
         write_metric_renders(store, levels, info, metric, out, sizes, native, window, label)
         return
     scale = colour_scale(info, scheme, cmap, span)
-    write_renders(
-        store, levels, info, scale, out, sizes, native or bool(label), island, window, label
-    )
+    write_renders(store, levels, info, scale, out, sizes, native, island, window, label, certainty)
 
 
 def write_renders(
@@ -123,8 +125,9 @@ def write_renders(
     island: bool,
     window: Window | None = None,
     label: str | None = None,
+    certainty: bool = False,
 ) -> None:
-    """Render whole-map (or window) PNGs at the sizes asked for, plus the colour key."""
+    """Render whole-map (or window) PNGs at the sizes asked for (flags greyed), plus the key."""
     from pipeline.pictures import (
         Frame,
         cells_window,
@@ -147,12 +150,13 @@ def write_renders(
     frames = list(dict.fromkeys(frames))  # sizes that round alike are made once
     folder = default_out(store, out)
     base = stem(store)
-    tag = f"-{label}" if label else ""
+    tag = (f"-{label}" if label else "") + ("-certainty" if certainty else "")
+    flags = levels[0]["certainty"] if certainty else None
     levels = preload(levels, frames)
     with step_bar() as progress:
         task = progress.add_task("rendering", total=len(frames))
         for frame in frames:
-            picture = render_frame(levels, frame, info, scale, island=island)
+            picture = render_frame(levels, frame, info, scale, island=island, certainty=flags)
             name = f"{base}{tag}-{scale.scheme}-{frame.width}x{frame.height}.png"
             path = write_png(picture.rgba, folder / name)
             progress.advance(task)

@@ -1,4 +1,5 @@
-"""Computing a job: tile tasks (worker side), the scheduler that plans and runs them, and the
+"""Computing a job: tile tasks (worker side), the scheduler that plans and runs them, scattered
+samples for the boundary's dimension (sampling), and the
 one place a dask client or LocalCluster is made. Imports no rich, typer, xarray, datashader or
 matplotlib, so workers stay light.
 """
@@ -11,6 +12,7 @@ from pipeline.compute.cluster import (
     tasks_on_scheduler,
 )
 from pipeline.compute.extension import ExtensionRefused, check_extension
+from pipeline.compute.sampling import SampleBatch, SampleResult, compute_batch, uncertain_starts
 from pipeline.compute.scheduler import (
     ProgressReporter,
     RunSummary,
@@ -36,6 +38,8 @@ __all__ = [
     "ExtensionRefused",
     "ProgressReporter",
     "RunSummary",
+    "SampleBatch",
+    "SampleResult",
     "TaskFailed",
     "TaskStats",
     "TileCheck",
@@ -43,8 +47,9 @@ __all__ = [
     "check_extension",
     "check_tile",
     "cluster_client",
-    "dashboard_link",
+    "compute_batch",
     "compute_task",
+    "dashboard_link",
     "extend_job",
     "local_cluster",
     "mark_pending",
@@ -55,5 +60,6 @@ __all__ = [
     "run_tasks",
     "submit_job",
     "tasks_on_scheduler",
+    "uncertain_starts",
     "verify_job",
 ]

@@ -21,6 +21,7 @@ __all__ = [
     "CONTINUATION",
     "FLIP_TIME",
     "HORIZON",
+    "LAST_STATES",
     "STATUS_CANNOT_FLIP",
     "STATUS_FLIPPED",
     "STATUS_MEANINGS",
@@ -36,6 +37,9 @@ STATUS_NO_FLIP = 2
 STATUS_CANNOT_FLIP = 3
 STATUS_MEANINGS = {"0": "pending", "1": "flipped", "2": "no flip by t_max", "3": "cannot flip"}
 STATUS_CODES = {int(code) for code in STATUS_MEANINGS}
+# Scratch for later metrics of the same tile (never stored): each cell's integrator state at
+# the start of its last accepted step (kernels.STATE_FIELDS; NaN where nothing was integrated).
+LAST_STATES = "_last_states"
 
 HORIZON = "horizon"
 # The saved integrator state of cells still swinging, all fields of a tile in one chunk (written
@@ -73,6 +77,7 @@ def _compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray
         {"flip_time": flip_time}
         | continuation_values(states, status)
         | {HORIZON: np.full(flip_time.shape, job.flip.t_max), DONE_ARRAY: status}
+        | {LAST_STATES: states}  # every integrated cell's, for the certainty layer (scratch)
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pipeline.config import Job
 from pipeline.metrics.base import Metric
+from pipeline.metrics.certainty import CERTAINTY
 from pipeline.metrics.chaos import FLIPS, LYAPUNOV, MEGNO
 from pipeline.metrics.flip_time import FLIP_TIME
 
@@ -15,6 +16,7 @@ _BY_NAME: dict[str, Metric] = {
     "lyapunov": LYAPUNOV,
     "megno": MEGNO,
     "flips": FLIPS,
+    "certainty": CERTAINTY,
 }
 
 
