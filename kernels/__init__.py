@@ -6,7 +6,8 @@ The physics travels as one frozen `Pendulum`; the flip rule as keywords.
     jit          the compile policy (flags, cache, vector width)
     trig         vectorizable sin/cos
     dynamics     `Pendulum`, its coefficients, the equations of motion, energy
-    integrators  one Dormand-Prince 5(4) step on scalars, its dense output
+    integrators  one Dormand-Prince 5(4) step on scalars (trajectories), the dense output
+    verner7      one Verner 7(6) step on scalars (the flip-time lanes)
     flip_core    the jitted SIMD-lane flip-time loop
     flips        the flip rule, the island, default tolerances, `flip_times`,
                  `continue_flips` (exact horizon extension)
@@ -34,7 +35,8 @@ from .trajectory import simulate  # noqa: E402
 # stores record it, and a store made by another version is not resumed.
 # 2.0.0: the last step is no longer clipped to land on t_max (flips near t_max move by
 # ~1e-10 s), so that a map extends to a later t_max exactly.
-KERNEL_VERSION = "2.0.0"
+# 2.1.0: Verner's 7(6) pair replaces DP5(4) in the flip-time lanes, with new default tolerances.
+KERNEL_VERSION = "2.1.0"
 
 __all__ = [
     "KERNEL_VERSION",

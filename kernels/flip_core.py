@@ -1,11 +1,11 @@
 """The jitted flip-time core: structure-of-arrays lanes advanced in lock step.
 
 Each of LANES lanes holds one trajectory with its own time and step size. One sweep advances every
-lane by one DP5 step attempt in a single branch-free loop that LLVM vectorizes; a short scalar
-sweep then retires lanes whose pendulum flipped (locating the crossing on the dense output) or
-whose accepted step reached t_max, and refills them at once from the remaining points, so no lane
-idles on early flippers. A lane's arithmetic never mixes with another's, so a point's result does
-not depend on which points share the call
+lane by one Verner 7(6) step attempt (`verner7`) in a single branch-free loop that LLVM
+vectorizes; a short scalar sweep then retires lanes whose pendulum flipped (locating the crossing
+on the dense output) or whose accepted step reached t_max, and refills them at once from the
+remaining points, so no lane idles on early flippers. A lane's arithmetic never mixes with
+another's, so a point's result does not depend on which points share the call
 (tests/test_flips.py::test_result_is_independent_of_batch).
 
 The last step is not clipped to land on t_max: a flip is decided on the in-step interpolant
@@ -18,8 +18,9 @@ import numpy as np
 from numba import njit
 
 from .dynamics import accelerations
-from .integrators import dense_angle, dp5_step, step_factor
+from .integrators import dense_angle
 from .jit import FLAGS
+from .verner7 import vern7_factor, vern7_step
 
 LANES = 64
 _SAMPLES = 16  # dense-output samples per step when looking for a crossing
@@ -44,7 +45,8 @@ OF1 = 14 * LANES
 OF2 = 15 * LANES
 EVENT = 16 * LANES
 ENDED = 17 * LANES
-_FIELDS = 18
+OK = 18 * LANES
+_FIELDS = 19
 
 # The columns of a saved state (`state_out`, `start`): what a lane needs to go on exactly.
 STATE_FIELDS = ("t", "h", "theta1", "theta2", "omega1", "omega2", "alpha1", "alpha2")
@@ -123,13 +125,16 @@ def _near(p0, p1, q0, q1, h, angle):
 @njit(nogil=True, **FLAGS)
 def flip_times_core(
     theta1, theta2, out, state_out, start, coeffs, t_max, watch1, watch2, angle, rtol, atol, h0,
-    h_max,
+    h_max, steps,
 ):  # fmt: skip
     """Write into out[i] the first time |theta_k| reaches `angle` (watched k), or inf by t_max.
 
     theta1, theta2: starting angles in rad (at rest); t_max, h0, h_max in s. state_out[i] gets
     the state (STATE_FIELDS) at the start of point i's last accepted step. `start`, if it has
-    rows, holds one such state per point to go on from instead of from rest.
+    rows, holds one such state per point to go on from instead of from rest. `steps`, if it has
+    rows, gets per point its accepted and rejected step attempts (the benchmark's count; times
+    RHS evaluations per attempt, verner7.EVALUATIONS, its RHS count): one predictable branch in
+    the scalar sweep, none in the vector loop.
     """
     ca, cb, cc, cp, cq = coeffs
     n = theta1.shape[0]
@@ -138,6 +143,7 @@ def flip_times_core(
     lane = np.zeros(_FIELDS * LANES)
     point = np.full(LANES, -1, dtype=np.int64)
 
+    counting = steps.shape[0] > 0
     taken = 0
     active = 0
     for j in range(LANES):
@@ -156,11 +162,11 @@ def flip_times_core(
             tj = lane[T + j]
             hs = lane[H + j]
             last = tj + hs >= t_max
-            n1, n2, m1, m2, g1, g2, err2 = dp5_step(
+            n1, n2, m1, m2, g1, g2, err2 = vern7_step(
                 a1, a2, w1, w2, lane[F1 + j], lane[F2 + j], hs, rtol, atol, ca, cb, cc, cp, cq
             )
             ok = err2 <= 1.0
-            fac = step_factor(err2)
+            fac = vern7_factor(err2)
             fac = fac if ok or fac < 1.0 else 1.0  # never grow right after a rejection
             hn = hs * fac
             lane[H + j] = h_max if hn > h_max else hn
@@ -177,6 +183,7 @@ def flip_times_core(
             )
             lane[EVENT + j] = ok & near
             lane[ENDED + j] = ok & last
+            lane[OK + j] = ok
             lane[P1 + j] = n1 if ok else a1
             lane[P2 + j] = n2 if ok else a2
             lane[Q1 + j] = m1 if ok else w1
@@ -189,6 +196,8 @@ def flip_times_core(
             i = point[j]
             if i < 0:
                 continue
+            if counting:
+                steps[i, 0 if lane[OK + j] else 1] += 1
             done = False
             if lane[EVENT + j]:
                 frac = 2.0  # fraction of the step at the earliest flip; > 1: none

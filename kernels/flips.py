@@ -17,15 +17,17 @@ from .starts import as_angles, mirror_unique
 
 PENDULUMS = ("second", "first", "either")
 
-# Default rtol = atol per watched pendulum: the loosest round values that meet the accuracy bar
-# (README, "Accuracy"; measured by scripts/check_accuracy.py against scipy's DOP853). The first
-# pendulum's flip is far more sensitive to integration error than the second's: at 5e-10 the
-# second agreed on 1974/1974 well-conditioned seed points, the first on only 683/687.
-DEFAULT_TOLERANCE = {"second": 5e-10, "first": 2e-11, "either": 2e-11}
+# Default rtol = atol per watched pendulum, for Verner's 7(6) pair (README, "Accuracy"; measured
+# by scripts/check_accuracy.py against scipy's DOP853): a factor 3 or more inside the loosest
+# tolerance that meets the bar. The second pendulum agreed on 1974/1974 well-conditioned seed
+# points up to 6e-9 and fell to 1972 at 1e-8; the first, far more sensitive to integration error,
+# on 687/687 up to 1e-9 and 685 at 3e-9 (the rod's `either` setting likewise, see README).
+DEFAULT_TOLERANCE = {"second": 2e-9, "first": 3e-10, "either": 3e-10}
 
 # A saved state under the mirror (th1, th2) -> (-th1, -th2): time and step stay, the rest flips.
 _MIRROR_SIGN = np.array([1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0])
 _NO_START = np.empty((0, len(STATE_FIELDS)))
+_NO_STEPS = np.empty((0, 2), dtype=np.int64)  # no step counting
 
 
 def default_tolerance(pendulum: str) -> float:
@@ -170,7 +172,7 @@ def _integrate(
     tau = physics.time_scale()
     flip_times_core(
         ua, ub, result, rep_states, rep_start, physics.coefficients(), *settings, 1e-2 * tau,
-        0.25 * tau,
+        0.25 * tau, _NO_STEPS,
     )  # fmt: skip
     states = rep_states[back]
     states[mirrored] *= _MIRROR_SIGN

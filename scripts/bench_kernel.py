@@ -1,12 +1,22 @@
-"""Kernel throughput on the seed grid, against baselines on the same points in the same run.
+"""Kernel throughput on the seed grid: the new kernel against the old one, in the same run.
 
-The points are a mirror-symmetric sub-grid of the seed map (point masses, second pendulum,
-t_max = 25 s, 3162 x 3162 cell centres over [-pi, pi]^2, every `stride`-th cell), island
-included, so the mix of cheap and expensive points is the full map's. Times are CPU seconds of
-this single-threaded process (points/s per core), which other load on a shared machine disturbs
-less than wall time; still, compare the ratios, not the absolute figures.
+The points are a mirror-symmetric sub-grid of the seed map (point masses, t_max = 25 s,
+3162 x 3162 cell centres over [-pi, pi]^2, every `stride`-th cell), island included, so the mix
+of cheap and expensive points is the full map's. For each flip rule (second, first, either):
 
-    python scripts/bench_kernel.py [--stride 17] [--scipy 100]
+- points/s per core of the new kernel (`kernels.flip_times`, Verner 7(6), its default
+  tolerance) and of the old one (kernel 2.0.0's DP5(4) lanes, scripts/dp5_lanes.py, at its
+  default tolerance) on the same integrated cells (outside the island, one of each mirror pair);
+- per integrated cell: accepted and rejected steps and RHS evaluations (from a second, counting
+  run: the step counter is off in the timed runs), and RHS evaluations per second per core;
+- the achieved floating-point rate as a fraction of this core's peak (see `peak_flops`);
+- agreement of the two kernels (same verdict, flip time within 0.01 s).
+
+For the seed rule it also times the plain per-point loops and scipy, as before. Times are CPU
+seconds of this single-threaded process, which other load on a shared machine disturbs less than
+wall time; still, compare the ratios, not the absolute figures.
+
+    python scripts/bench_kernel.py [--stride 17] [--scipy 100] [--loop-points 4000]
 """
 
 import argparse
@@ -18,15 +28,64 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from dp5_lanes import dp5_flip_times_core  # noqa: E402
 from naive import loop_flip_times, rk4_flip_times, scipy_flip  # noqa: E402
+from rk_lanes import exact  # noqa: E402
 
 import kernels  # noqa: E402
 from kernels.flip_core import flip_times_core  # noqa: E402
+from kernels.starts import mirror_unique  # noqa: E402
+from kernels.verner7 import EVALUATIONS  # noqa: E402
 
 PHYSICS = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
-SEED = dict(t_max=25.0, pendulum="second")
 N = 3162
+OLD_TOLERANCE = {"second": 5e-10, "first": 2e-11, "either": 2e-11}  # kernel 2.0.0's defaults
+RULES = ("second", "first", "either")
+
+# Floating-point operations of one RHS evaluation (dynamics.accelerations), counted on its
+# source with an FMA as 2 and a division or square root as 1: each trig.sincos 43 (reduction
+# 9, z 1, sine polynomial 13, cosine 15, quadrant 5), sin/cos of the difference 6, the two
+# right-hand sides 1 + 5 + 5, the inverse determinant 4, the two solves 8: 115.
+RHS_FLOPS = 115
+
+
+def step_flops(name: str, watched: int) -> int:
+    """Floating-point operations of one step attempt besides its RHS evaluations.
+
+    Each stage value and the new state: a weighted sum of k terms and the update, 2k + 1 per
+    component (4 components); the error: 2k per component; the scaled norm 16 + 4; controller
+    and step bookkeeping 8; the near-the-top test 4 per watched pendulum.
+    """
+    t = exact(name)
+    rows = [sum(1 for j in range(1, i) if t["a"].get((i, j), 0)) for i in range(2, t["stages"])]
+    if not t["fsal"]:
+        rows.append(sum(1 for j in range(1, t["stages"]) if t["a"].get((t["stages"], j), 0)))
+    nb = sum(1 for w in t["b"].values() if w)
+    ne = sum(1 for j in range(1, t["stages"] + 1) if t["b"].get(j, 0) != t["bhat"].get(j, 0))
+    return sum(4 * (2 * k + 1) for k in rows) + 4 * (2 * nb + 1) + 4 * 2 * ne + 20 + 8 + 4 * watched
+
+
+def peak_flops() -> tuple[float, str]:
+    """This core's peak double-precision rate (flop/s) and how it was found.
+
+    Peak = FMA units x vector width (doubles) x 2 (an FMA is two operations) x clock. The clock
+    is /proc/cpuinfo's "cpu MHz" (a VM's nominal clock; turbo would raise it, the AVX-512
+    licence lower it). The width: 8 doubles where the CPU has avx512f (the kernels compile with
+    512-bit vectors there, kernels/jit.py), else 4 with avx2. FMA units cannot be read from
+    /proc/cpuinfo: 2 is right for the server cores that have AMX and AVX512-FP16 (Sapphire
+    Rapids and later: 512-bit FMA on ports 0 and 5), which the flags of this project's machine
+    show (its reported model number is the hypervisor's); 1 would be right for client cores.
+    """
+    info = Path("/proc/cpuinfo").read_text()
+    mhz = float(next(line.split(":")[1] for line in info.splitlines() if "cpu MHz" in line))
+    flags = next(line for line in info.splitlines() if line.startswith("flags")).split()
+    width = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
+    units = 2 if {"amx_tile", "avx512_fp16"} <= set(flags) else 1
+    peak = units * width * 2 * mhz * 1e6
+    how = f"{units} FMA units x {width} doubles x 2 x {mhz:.0f} MHz = {peak / 1e9:.1f} GFLOP/s"
+    return peak, how
 
 
 def seed_subgrid(stride: int) -> tuple[np.ndarray, np.ndarray]:
@@ -47,6 +106,91 @@ def timed(fn, *args, **kw):
     return out, time.process_time() - t0
 
 
+def lanes(core, a, b, rule, tol, count):
+    """(flip times, CPU s, per-cell [accepted, rejected]) of one lane core on cells a, b."""
+    tau = PHYSICS.time_scale()
+    out = np.empty(a.size)
+    states = np.empty((a.size, len(kernels.STATE_FIELDS)))
+    no_start = np.empty((0, len(kernels.STATE_FIELDS)))
+    steps = np.zeros((a.size if count else 0, 2), dtype=np.int64)
+    w1, w2 = rule in ("first", "either"), rule in ("second", "either")
+    args = (out, states, no_start, PHYSICS.coefficients(), 25.0, w1, w2, math.pi, tol, tol)
+    _, sec = timed(core, a, b, *args, 1e-2 * tau, 0.25 * tau, steps)
+    return out, sec, steps.sum(axis=0) / max(a.size, 1)
+
+
+def compare_rules(a: np.ndarray, b: np.ndarray) -> None:
+    """The new kernel against the old for each flip rule, with counts and the rate of peak."""
+    peak, how = peak_flops()
+    kinds = (
+        ("old DP5(4)", dp5_flip_times_core, "dp5", 6),
+        ("new Verner 7(6)", flip_times_core, "vern7", EVALUATIONS),
+    )
+    print(f"peak of one core: {how}")
+    print(f"{'rule':7s} {'kernel':16s} {'tol':>6s} {'points/s':>9s} {'ratio':>6s} "
+          f"{'acc':>6s} {'rej':>5s} {'RHS/cell':>8s} {'MRHS/s':>7s} {'GFLOP/s':>7s} "
+          f"{'of peak':>7s}")  # fmt: skip
+    for rule in RULES:
+        todo = ~kernels.never_flips(a, b, PHYSICS, pendulum=rule)
+        ua, ub, _ = mirror_unique(a[todo], b[todo])
+        got = {}
+        base = None
+        for label, core, name, evals in kinds:
+            tol = OLD_TOLERANCE[rule] if name == "dp5" else kernels.default_tolerance(rule)
+            lanes(core, ua[:8], ub[:8], rule, tol, True)  # compile outside the timing
+            out, sec, _ = lanes(core, ua, ub, rule, tol, False)
+            counted, _, (acc, rej) = lanes(core, ua, ub, rule, tol, True)
+            assert np.array_equal(counted, out, equal_nan=True), "counting changed a result"
+            got[name] = out
+            rate = a.size / sec
+            base = base or rate
+            rhs = (acc + rej) * evals
+            flops = rhs * RHS_FLOPS + (acc + rej) * step_flops(name, 1 + (rule == "either"))
+            gflops = flops * ua.size / sec / 1e9
+            print(f"{rule:7s} {label:16s} {tol:6.0e} {rate:9.0f} {rate / base:5.2f}x {acc:6.0f} "
+                  f"{rej:5.0f} {rhs:8.0f} {rhs * ua.size / sec / 1e6:7.1f} {gflops:7.1f} "
+                  f"{100 * gflops * 1e9 / peak:6.1f}%")  # fmt: skip
+        old, new = got["dp5"], got["vern7"]
+        same = np.isinf(old) == np.isinf(new)
+        close = np.isinf(old) | (np.abs(old - np.where(np.isinf(new), 0, new)) < 0.01)
+        print(f"{rule:7s} {ua.size} cells integrated of {a.size}; old and new agree (verdict, "
+              f"0.01 s) on {100 * np.mean(same & close):.2f} %")  # fmt: skip
+    _, t_full = timed(kernels.flip_times, a, b, PHYSICS, t_max=25.0, pendulum="second")
+    print(f"new kernel through flip_times (island, mirror, wrapper): {a.size / t_full:.0f} "
+          "points/s")  # fmt: skip
+
+
+def compare_loops(a: np.ndarray, b: np.ndarray, loop_points: int, scipy_points: int) -> None:
+    """The seed rule against plain per-point loops and scipy (the old DP5 tolerance)."""
+    coeffs = PHYSICS.coefficients()
+    angle, t_max = math.pi, 25.0
+    rtol = OLD_TOLERANCE["second"]
+    loop_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, rtol, rtol)
+    rk4_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, 0.002)
+    got, t_kernel = timed(kernels.flip_times, a, b, PHYSICS, t_max=t_max, pendulum="second")
+    rate = {"new kernel (lanes, SIMD, island + mirror skipped)": a.size / t_kernel}
+    rng = np.random.default_rng(0)
+    pick = rng.choice(a.size, size=min(loop_points, a.size), replace=False)
+    args = (coeffs, t_max, False, True, angle)
+    loop, t_loop = timed(loop_flip_times, a[pick], b[pick], *args, rtol, rtol)
+    rate["plain per-point numba loop, DP5(4) at the old tolerance"] = pick.size / t_loop
+    _, t_rk4 = timed(rk4_flip_times, a[pick], b[pick], *args, 0.002)
+    rate["plain per-point numba loop, RK4 dt = 0.002 s"] = pick.size / t_rk4
+    few = pick[:scipy_points]
+    t0 = time.process_time()
+    for i in few:
+        scipy_flip(a[i], b[i], coeffs, t_max, (1,), angle, rtol, rtol, max_step=np.inf)
+    rate[f"scipy DOP853, rtol {rtol:g} (sample)"] = few.size / (time.process_time() - t0)
+    both = np.isinf(loop) == np.isinf(got[pick])
+    close = np.isinf(loop) | (np.abs(loop - np.where(np.isinf(got[pick]), 0, got[pick])) < 0.01)
+    base = rate["plain per-point numba loop, DP5(4) at the old tolerance"]
+    print(f"\n{'seed rule, method':58s} {'points/s':>10s} {'vs plain loop':>14s}")
+    for name, r in rate.items():
+        print(f"{name:58s} {r:10.0f} {r / base:13.1f}x")
+    print(f"kernel vs plain loop: same verdict and flip time within 0.01 s on "
+          f"{100 * np.mean(both & close):.2f} %")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--stride", type=int, default=17, help="sub-grid stride (default 17)")
@@ -54,53 +198,9 @@ def main() -> None:
     parser.add_argument("--loop-points", type=int, default=4000, help="points per plain loop")
     args = parser.parse_args()
     a, b = seed_subgrid(args.stride)
-    coeffs = PHYSICS.coefficients()
-    angle, t_max = math.pi, SEED["t_max"]
-    rtol = kernels.default_tolerance("second")
-
-    # Compile everything first; compilation is not throughput.
-    kernels.flip_times(a[:4], b[:4], PHYSICS, **SEED)
-    loop_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, rtol, rtol)
-    rk4_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, 0.002)
-
-    got, t_kernel = timed(kernels.flip_times, a, b, PHYSICS, **SEED)
-    rate = {"kernel (lanes, SIMD, island + mirror skipped)": a.size / t_kernel}
-    # The same lanes without the wrapper's shortcuts: every point integrated.
-    every = np.empty(a.size)
-    states = np.empty((a.size, len(kernels.STATE_FIELDS)))
-    no_start = np.empty((0, len(kernels.STATE_FIELDS)))
-    tau = PHYSICS.time_scale()
-    _, t_core = timed(
-        flip_times_core, a, b, every, states, no_start, coeffs, t_max, False, True, angle, rtol,
-        rtol, 1e-2 * tau, 0.25 * tau,
-    )  # fmt: skip
-    rate["kernel lanes only (every point integrated)"] = a.size / t_core
-
-    # The per-point loops take a random sample of the same points (they have no shortcuts, so
-    # a sample's rate is the whole grid's rate).
-    rng = np.random.default_rng(0)
-    pick = rng.choice(a.size, size=min(args.loop_points, a.size), replace=False)
-    loop, t_loop = timed(
-        loop_flip_times, a[pick], b[pick], coeffs, t_max, False, True, angle, rtol, rtol
-    )
-    rate["plain per-point numba loop, same DP5(4) and tolerance"] = pick.size / t_loop
-    _, t_rk4 = timed(rk4_flip_times, a[pick], b[pick], coeffs, t_max, False, True, angle, 0.002)
-    rate["plain per-point numba loop, RK4 dt = 0.002 s"] = pick.size / t_rk4
-    few = pick[: args.scipy]
-    t0 = time.process_time()
-    for i in few:
-        scipy_flip(a[i], b[i], coeffs, t_max, (1,), angle, rtol, rtol, max_step=np.inf)
-    rate[f"scipy DOP853, rtol {rtol:g} (sample)"] = few.size / (time.process_time() - t0)
-
-    both = np.isinf(loop) == np.isinf(got[pick])
-    close = np.isinf(loop) | (np.abs(loop - np.where(np.isinf(got[pick]), 0, got[pick])) < 0.01)
-    agree = np.mean(both & close)
-    base = rate["plain per-point numba loop, same DP5(4) and tolerance"]
     print(f"seed sub-grid: {a.size} points (stride {args.stride} of {N}^2), single thread")
-    print(f"{'method':58s} {'points/s':>10s} {'vs plain loop':>14s}")
-    for name, r in rate.items():
-        print(f"{name:58s} {r:10.0f} {r / base:13.1f}x")
-    print(f"kernel vs plain loop: same verdict and flip time within 0.01 s on {100 * agree:.2f} %")
+    compare_rules(a, b)
+    compare_loops(a, b, args.loop_points, args.scipy)
 
 
 if __name__ == "__main__":

@@ -76,6 +76,7 @@ def _integrate_every_point(a, b, physics, kw):
     flip_times_core(
         np.ascontiguousarray(a), np.ascontiguousarray(b), out, states, no_start, c, kw["t_max"],
         watch1, watch2, kw.get("flip_angle", math.pi), tol, tol, 1e-2 * tau, 0.25 * tau,
+        np.empty((0, 2), dtype=np.int64),
     )  # fmt: skip
     return out
 
