@@ -16,7 +16,7 @@ For the seed rule it also times the plain per-point loops and scipy, as before. 
 seconds of this single-threaded process, which other load on a shared machine disturbs less than
 wall time; still, compare the ratios, not the absolute figures.
 
-    python scripts/bench_kernel.py [--stride 17] [--scipy 100] [--loop-points 4000]
+    python scripts/bench_kernel.py [--stride 17] [--repeat 5] [--scipy 100] [--loop-points 4000]
 """
 
 import argparse
@@ -119,8 +119,12 @@ def lanes(core, a, b, rule, tol, count):
     return out, sec, steps.sum(axis=0) / max(a.size, 1)
 
 
-def compare_rules(a: np.ndarray, b: np.ndarray) -> None:
-    """The new kernel against the old for each flip rule, with counts and the rate of peak."""
+def compare_rules(a: np.ndarray, b: np.ndarray, repeat: int) -> None:
+    """The new kernel against the old for each flip rule, with counts and the rate of peak.
+
+    Old and new alternate `repeat` times and each keeps its fastest run: on a shared machine a
+    single run can be slowed by half by a neighbour's burst.
+    """
     peak, how = peak_flops()
     kinds = (
         ("old DP5(4)", dp5_flip_times_core, "dp5", 6),
@@ -135,13 +139,19 @@ def compare_rules(a: np.ndarray, b: np.ndarray) -> None:
         ua, ub, _ = mirror_unique(a[todo], b[todo])
         got = {}
         base = None
+        tols = {name: OLD_TOLERANCE[rule] if name == "dp5" else kernels.default_tolerance(rule)
+                for _, _, name, _ in kinds}  # fmt: skip
+        best = dict.fromkeys(tols, math.inf)
+        for core, name in ((k[1], k[2]) for k in kinds):
+            lanes(core, ua[:8], ub[:8], rule, tols[name], True)  # compile outside the timing
+        for _ in range(repeat):
+            for core, name in ((k[1], k[2]) for k in kinds):
+                got[name], sec, _ = lanes(core, ua, ub, rule, tols[name], False)
+                best[name] = min(best[name], sec)
         for label, core, name, evals in kinds:
-            tol = OLD_TOLERANCE[rule] if name == "dp5" else kernels.default_tolerance(rule)
-            lanes(core, ua[:8], ub[:8], rule, tol, True)  # compile outside the timing
-            out, sec, _ = lanes(core, ua, ub, rule, tol, False)
+            tol, sec, out = tols[name], best[name], got[name]
             counted, _, (acc, rej) = lanes(core, ua, ub, rule, tol, True)
             assert np.array_equal(counted, out, equal_nan=True), "counting changed a result"
-            got[name] = out
             rate = a.size / sec
             base = base or rate
             rhs = (acc + rej) * evals
@@ -196,10 +206,11 @@ def main() -> None:
     parser.add_argument("--stride", type=int, default=17, help="sub-grid stride (default 17)")
     parser.add_argument("--scipy", type=int, default=100, help="points for scipy (default 100)")
     parser.add_argument("--loop-points", type=int, default=4000, help="points per plain loop")
+    parser.add_argument("--repeat", type=int, default=5, help="timed runs per kernel (best)")
     args = parser.parse_args()
     a, b = seed_subgrid(args.stride)
     print(f"seed sub-grid: {a.size} points (stride {args.stride} of {N}^2), single thread")
-    compare_rules(a, b)
+    compare_rules(a, b, args.repeat)
     compare_loops(a, b, args.loop_points, args.scipy)
 
 

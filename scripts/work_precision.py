@@ -9,7 +9,8 @@ row: RHS evaluations, accepted and rejected steps per cell, CPU microseconds per
 `--repeat`, single thread) and agreement with the reference (same verdict and flip time within
 0.01 s, as a fraction of the well-conditioned points; the bar is 99.9 %). The summary gives, per
 candidate, the loosest tolerance of the grid whose agreement is 100 % there and at the next
-tighter tolerance too (the margin), and its cost against DP5's.
+tighter tolerance too (the margin), and its cost against the first candidate's (DP5 unless
+`--methods` says otherwise).
 
     python scripts/work_precision.py [--setting point-second] [--methods dp5,vern7]
 """
@@ -55,7 +56,9 @@ def run(name, setting, a, b, tol, repeat, controller=()):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--setting", default="all", choices=["all", *POINTS])
-    parser.add_argument("--methods", default=",".join(rk_lanes.TABLEAUS))
+    parser.add_argument(
+        "--methods", default=",".join(rk_lanes.TABLEAUS), help="the first is the baseline"
+    )
     parser.add_argument("--tols", default=",".join(f"{t:g}" for t in TOLS))
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--pi", action="store_true", help="PI step-size controller")
