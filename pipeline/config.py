@@ -31,6 +31,7 @@ from pydantic import (
 
 import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
+from pipeline.chaos_settings import Chaos, check_chaos_used
 from pipeline.config_file import describe_errors, read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
@@ -188,7 +189,7 @@ StoreOption = StrictStr | StrictBool | StrictInt | StrictFloat
 
 
 # The per-cell quantities a job can store (pipeline/metrics/selection.py has their Metrics).
-MetricName = Literal["flip_time"]
+MetricName = Literal["flip_time", "lyapunov", "megno", "flips"]
 DEFAULT_METRICS: tuple[str, ...] = ("flip_time",)
 
 
@@ -214,6 +215,8 @@ class Job(_Model):
     grid: Grid
     integrator: Integrator = Integrator()
     metrics: Annotated[tuple[MetricName, ...], AfterValidator(_check_metrics)] = DEFAULT_METRICS
+    chaos: Chaos = Chaos()
+    _chaos_used = model_validator(mode="after")(check_chaos_used)
     store: Path | str
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
     cluster: Cluster = Cluster(workers=2)
@@ -252,7 +255,9 @@ class Job(_Model):
 
     def _metrics_spec(self) -> dict[str, Any]:
         # Left out for the default, so a flip-time-only job keeps the hash it always had.
-        return {} if self.metrics == DEFAULT_METRICS else {"metrics": sorted(self.metrics)}
+        if self.metrics == DEFAULT_METRICS:
+            return {}
+        return {"metrics": sorted(self.metrics)} | self.chaos.spec(self.metrics, self.physics)
 
     def result_hash(self) -> str:
         """sha256 of the canonical JSON of `result_spec()`."""
