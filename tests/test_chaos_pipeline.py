@@ -29,9 +29,11 @@ def test_a_default_job_keeps_its_hash_and_the_chaos_section_only_counts_when_use
 ) -> None:
     default = load_job(tiny_config(tmp_path / "s.zarr"))
     assert "chaos" not in default.result_spec()
-    # The hash of the flip-time-only tiny job before the chaos metrics existed (main, 80cf4ca).
+    # The hash of the flip-time-only tiny job as before the chaos metrics existed, with kernel
+    # 2.1.0's default tolerance for the second pendulum (2e-9; with 2.0.0's 5e-10 it was
+    # 1db85ff5b65fd43e518ab1502458d032df70cad81574f383ead30d2573e9ab89, main 80cf4ca).
     assert default.result_hash() == (
-        "1db85ff5b65fd43e518ab1502458d032df70cad81574f383ead30d2573e9ab89"
+        "3a89dc5194b7b0f36144a13ab53f8daa670e5aff29b3022ec03c394a80dc27c0"
     )
     chaos = load_job(tiny_config(tmp_path / "s.zarr") | {"metrics": CHAOS})
     assert chaos.result_spec()["chaos"] == {
