@@ -156,7 +156,17 @@ def extend_task(task: TileTask, job: Job) -> TaskStats:
     shaped = {
         name: array.reshape(*task.tile.shape, *array.shape[1:]) for name, array in values.items()
     }
-    write_tile(location, task.tile, shaped, _extension_order(arrays), task.mirror)
+    # An array none of whose values changed (a tile with no cell still swinging, or none that
+    # flipped) is not written again: the same bytes, fewer writes.
+    changed = [
+        spec
+        for spec in _extension_order(arrays)
+        if spec.name == HORIZON
+        or not np.array_equal(
+            np.asarray(shaped[spec.name], dtype=spec.dtype), stored[spec.name], equal_nan=True
+        )
+    ]
+    write_tile(location, task.tile, shaped, changed, task.mirror)
     return TaskStats(
         points=int(going.sum()),
         computed=int(going.sum()),
