@@ -40,9 +40,12 @@ def timed(fn, *args, **kw) -> float:
 def whole_horizon_flip_core(a: np.ndarray, b: np.ndarray, tol: float) -> None:
     tau = PHYSICS.time_scale()
     out = np.empty(a.shape[0])
+    states = np.empty((a.shape[0], len(kernels.STATE_FIELDS)))
+    no_start = np.empty((0, len(kernels.STATE_FIELDS)))
+    no_count = np.empty((0, 2), dtype=np.int64)
     flip_times_core(
-        a, b, out, PHYSICS.coefficients(), T_MAX, False, True, 1e9, tol, tol, 1e-2 * tau,
-        0.25 * tau,
+        a, b, out, states, no_start, PHYSICS.coefficients(), T_MAX, False, True, 1e9, tol, tol,
+        1e-2 * tau, 0.25 * tau, no_count,
     )  # fmt: skip
 
 
