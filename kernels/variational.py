@@ -20,25 +20,37 @@ import math
 
 from numba import njit
 
+from .integrators import (  # Dormand & Prince (1980), the tableau `simulate` steps with
+    A21,
+    A31,
+    A32,
+    A41,
+    A42,
+    A43,
+    A51,
+    A52,
+    A53,
+    A54,
+    A61,
+    A62,
+    A63,
+    A64,
+    A65,
+    B1,
+    B3,
+    B4,
+    B5,
+    B6,
+    E1,
+    E3,
+    E4,
+    E5,
+    E6,
+    E7,
+)
 from .jit import FLAGS
 from .trig import sincos
 
-# Dormand & Prince (1980): the same tableau as kernels/integrators.py, kept private here so that
-# this module does not move when that one does.
-_A21 = 1 / 5
-_A31, _A32 = 3 / 40, 9 / 40
-_A41, _A42, _A43 = 44 / 45, -56 / 15, 32 / 9
-_A51, _A52, _A53, _A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
-_A61, _A62, _A63, _A64, _A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
-_B1, _B3, _B4, _B5, _B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
-_E1, _E3, _E4, _E5, _E6, _E7 = (
-    71 / 57600,
-    -71 / 16695,
-    71 / 1920,
-    -17253 / 339200,
-    22 / 525,
-    -1 / 40,
-)
 _C2, _C3, _C4, _C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 
 
@@ -108,7 +120,7 @@ def variational_step(
     du1 = t * growth_rate(d1, d2, e1, e2, k1, k2, tau2)
     dw1 = 2.0 * u / t if t > 0.0 else 0.0
     # Stage 2
-    h1 = h * _A21
+    h1 = h * A21
     g1_2, g2_2, k1_2, k2_2, du2, dw2 = _rates(
         t + _C2 * h, p1 + h1 * q1, p2 + h1 * q2, q1 + h1 * f1, q2 + h1 * f2,
         d1 + h1 * e1, d2 + h1 * e2, e1 + h1 * k1, e2 + h1 * k2, u + h1 * du1,
@@ -116,89 +128,89 @@ def variational_step(
     )  # fmt: skip
     v1_2, v2_2, z1_2, z2_2 = q1 + h1 * f1, q2 + h1 * f2, e1 + h1 * k1, e2 + h1 * k2
     # Stage 3
-    v1_3 = q1 + h * (_A31 * f1 + _A32 * g1_2)
-    v2_3 = q2 + h * (_A31 * f2 + _A32 * g2_2)
-    z1_3 = e1 + h * (_A31 * k1 + _A32 * k1_2)
-    z2_3 = e2 + h * (_A31 * k2 + _A32 * k2_2)
+    v1_3 = q1 + h * (A31 * f1 + A32 * g1_2)
+    v2_3 = q2 + h * (A31 * f2 + A32 * g2_2)
+    z1_3 = e1 + h * (A31 * k1 + A32 * k1_2)
+    z2_3 = e2 + h * (A31 * k2 + A32 * k2_2)
     g1_3, g2_3, k1_3, k2_3, du3, dw3 = _rates(
         t + _C3 * h,
-        p1 + h * (_A31 * q1 + _A32 * v1_2), p2 + h * (_A31 * q2 + _A32 * v2_2), v1_3, v2_3,
-        d1 + h * (_A31 * e1 + _A32 * z1_2), d2 + h * (_A31 * e2 + _A32 * z2_2), z1_3, z2_3,
-        u + h * (_A31 * du1 + _A32 * du2), tau2, ca, cb, cc, cp, cq,
+        p1 + h * (A31 * q1 + A32 * v1_2), p2 + h * (A31 * q2 + A32 * v2_2), v1_3, v2_3,
+        d1 + h * (A31 * e1 + A32 * z1_2), d2 + h * (A31 * e2 + A32 * z2_2), z1_3, z2_3,
+        u + h * (A31 * du1 + A32 * du2), tau2, ca, cb, cc, cp, cq,
     )  # fmt: skip
     # Stage 4
-    v1_4 = q1 + h * (_A41 * f1 + _A42 * g1_2 + _A43 * g1_3)
-    v2_4 = q2 + h * (_A41 * f2 + _A42 * g2_2 + _A43 * g2_3)
-    z1_4 = e1 + h * (_A41 * k1 + _A42 * k1_2 + _A43 * k1_3)
-    z2_4 = e2 + h * (_A41 * k2 + _A42 * k2_2 + _A43 * k2_3)
+    v1_4 = q1 + h * (A41 * f1 + A42 * g1_2 + A43 * g1_3)
+    v2_4 = q2 + h * (A41 * f2 + A42 * g2_2 + A43 * g2_3)
+    z1_4 = e1 + h * (A41 * k1 + A42 * k1_2 + A43 * k1_3)
+    z2_4 = e2 + h * (A41 * k2 + A42 * k2_2 + A43 * k2_3)
     g1_4, g2_4, k1_4, k2_4, du4, dw4 = _rates(
         t + _C4 * h,
-        p1 + h * (_A41 * q1 + _A42 * v1_2 + _A43 * v1_3),
-        p2 + h * (_A41 * q2 + _A42 * v2_2 + _A43 * v2_3), v1_4, v2_4,
-        d1 + h * (_A41 * e1 + _A42 * z1_2 + _A43 * z1_3),
-        d2 + h * (_A41 * e2 + _A42 * z2_2 + _A43 * z2_3), z1_4, z2_4,
-        u + h * (_A41 * du1 + _A42 * du2 + _A43 * du3), tau2, ca, cb, cc, cp, cq,
+        p1 + h * (A41 * q1 + A42 * v1_2 + A43 * v1_3),
+        p2 + h * (A41 * q2 + A42 * v2_2 + A43 * v2_3), v1_4, v2_4,
+        d1 + h * (A41 * e1 + A42 * z1_2 + A43 * z1_3),
+        d2 + h * (A41 * e2 + A42 * z2_2 + A43 * z2_3), z1_4, z2_4,
+        u + h * (A41 * du1 + A42 * du2 + A43 * du3), tau2, ca, cb, cc, cp, cq,
     )  # fmt: skip
     # Stage 5
-    v1_5 = q1 + h * (_A51 * f1 + _A52 * g1_2 + _A53 * g1_3 + _A54 * g1_4)
-    v2_5 = q2 + h * (_A51 * f2 + _A52 * g2_2 + _A53 * g2_3 + _A54 * g2_4)
-    z1_5 = e1 + h * (_A51 * k1 + _A52 * k1_2 + _A53 * k1_3 + _A54 * k1_4)
-    z2_5 = e2 + h * (_A51 * k2 + _A52 * k2_2 + _A53 * k2_3 + _A54 * k2_4)
+    v1_5 = q1 + h * (A51 * f1 + A52 * g1_2 + A53 * g1_3 + A54 * g1_4)
+    v2_5 = q2 + h * (A51 * f2 + A52 * g2_2 + A53 * g2_3 + A54 * g2_4)
+    z1_5 = e1 + h * (A51 * k1 + A52 * k1_2 + A53 * k1_3 + A54 * k1_4)
+    z2_5 = e2 + h * (A51 * k2 + A52 * k2_2 + A53 * k2_3 + A54 * k2_4)
     g1_5, g2_5, k1_5, k2_5, du5, dw5 = _rates(
         t + _C5 * h,
-        p1 + h * (_A51 * q1 + _A52 * v1_2 + _A53 * v1_3 + _A54 * v1_4),
-        p2 + h * (_A51 * q2 + _A52 * v2_2 + _A53 * v2_3 + _A54 * v2_4), v1_5, v2_5,
-        d1 + h * (_A51 * e1 + _A52 * z1_2 + _A53 * z1_3 + _A54 * z1_4),
-        d2 + h * (_A51 * e2 + _A52 * z2_2 + _A53 * z2_3 + _A54 * z2_4), z1_5, z2_5,
-        u + h * (_A51 * du1 + _A52 * du2 + _A53 * du3 + _A54 * du4),
+        p1 + h * (A51 * q1 + A52 * v1_2 + A53 * v1_3 + A54 * v1_4),
+        p2 + h * (A51 * q2 + A52 * v2_2 + A53 * v2_3 + A54 * v2_4), v1_5, v2_5,
+        d1 + h * (A51 * e1 + A52 * z1_2 + A53 * z1_3 + A54 * z1_4),
+        d2 + h * (A51 * e2 + A52 * z2_2 + A53 * z2_3 + A54 * z2_4), z1_5, z2_5,
+        u + h * (A51 * du1 + A52 * du2 + A53 * du3 + A54 * du4),
         tau2, ca, cb, cc, cp, cq,
     )  # fmt: skip
     # Stage 6
-    v1_6 = q1 + h * (_A61 * f1 + _A62 * g1_2 + _A63 * g1_3 + _A64 * g1_4 + _A65 * g1_5)
-    v2_6 = q2 + h * (_A61 * f2 + _A62 * g2_2 + _A63 * g2_3 + _A64 * g2_4 + _A65 * g2_5)
-    z1_6 = e1 + h * (_A61 * k1 + _A62 * k1_2 + _A63 * k1_3 + _A64 * k1_4 + _A65 * k1_5)
-    z2_6 = e2 + h * (_A61 * k2 + _A62 * k2_2 + _A63 * k2_3 + _A64 * k2_4 + _A65 * k2_5)
+    v1_6 = q1 + h * (A61 * f1 + A62 * g1_2 + A63 * g1_3 + A64 * g1_4 + A65 * g1_5)
+    v2_6 = q2 + h * (A61 * f2 + A62 * g2_2 + A63 * g2_3 + A64 * g2_4 + A65 * g2_5)
+    z1_6 = e1 + h * (A61 * k1 + A62 * k1_2 + A63 * k1_3 + A64 * k1_4 + A65 * k1_5)
+    z2_6 = e2 + h * (A61 * k2 + A62 * k2_2 + A63 * k2_3 + A64 * k2_4 + A65 * k2_5)
     g1_6, g2_6, k1_6, k2_6, du6, dw6 = _rates(
         t + h,
-        p1 + h * (_A61 * q1 + _A62 * v1_2 + _A63 * v1_3 + _A64 * v1_4 + _A65 * v1_5),
-        p2 + h * (_A61 * q2 + _A62 * v2_2 + _A63 * v2_3 + _A64 * v2_4 + _A65 * v2_5), v1_6, v2_6,
-        d1 + h * (_A61 * e1 + _A62 * z1_2 + _A63 * z1_3 + _A64 * z1_4 + _A65 * z1_5),
-        d2 + h * (_A61 * e2 + _A62 * z2_2 + _A63 * z2_3 + _A64 * z2_4 + _A65 * z2_5), z1_6, z2_6,
-        u + h * (_A61 * du1 + _A62 * du2 + _A63 * du3 + _A64 * du4 + _A65 * du5),
+        p1 + h * (A61 * q1 + A62 * v1_2 + A63 * v1_3 + A64 * v1_4 + A65 * v1_5),
+        p2 + h * (A61 * q2 + A62 * v2_2 + A63 * v2_3 + A64 * v2_4 + A65 * v2_5), v1_6, v2_6,
+        d1 + h * (A61 * e1 + A62 * z1_2 + A63 * z1_3 + A64 * z1_4 + A65 * z1_5),
+        d2 + h * (A61 * e2 + A62 * z2_2 + A63 * z2_3 + A64 * z2_4 + A65 * z2_5), z1_6, z2_6,
+        u + h * (A61 * du1 + A62 * du2 + A63 * du3 + A64 * du4 + A65 * du5),
         tau2, ca, cb, cc, cp, cq,
     )  # fmt: skip
     # 5th-order solution; its derivative is stage 7 (first same as last)
-    n1 = p1 + h * (_B1 * q1 + _B3 * v1_3 + _B4 * v1_4 + _B5 * v1_5 + _B6 * v1_6)
-    n2 = p2 + h * (_B1 * q2 + _B3 * v2_3 + _B4 * v2_4 + _B5 * v2_5 + _B6 * v2_6)
-    m1 = q1 + h * (_B1 * f1 + _B3 * g1_3 + _B4 * g1_4 + _B5 * g1_5 + _B6 * g1_6)
-    m2 = q2 + h * (_B1 * f2 + _B3 * g2_3 + _B4 * g2_4 + _B5 * g2_5 + _B6 * g2_6)
-    c1 = d1 + h * (_B1 * e1 + _B3 * z1_3 + _B4 * z1_4 + _B5 * z1_5 + _B6 * z1_6)
-    c2 = d2 + h * (_B1 * e2 + _B3 * z2_3 + _B4 * z2_4 + _B5 * z2_5 + _B6 * z2_6)
-    y1 = e1 + h * (_B1 * k1 + _B3 * k1_3 + _B4 * k1_4 + _B5 * k1_5 + _B6 * k1_6)
-    y2 = e2 + h * (_B1 * k2 + _B3 * k2_3 + _B4 * k2_4 + _B5 * k2_5 + _B6 * k2_6)
-    nu = u + h * (_B1 * du1 + _B3 * du3 + _B4 * du4 + _B5 * du5 + _B6 * du6)
-    nw = w + h * (_B1 * dw1 + _B3 * dw3 + _B4 * dw4 + _B5 * dw5 + _B6 * dw6)
+    n1 = p1 + h * (B1 * q1 + B3 * v1_3 + B4 * v1_4 + B5 * v1_5 + B6 * v1_6)
+    n2 = p2 + h * (B1 * q2 + B3 * v2_3 + B4 * v2_4 + B5 * v2_5 + B6 * v2_6)
+    m1 = q1 + h * (B1 * f1 + B3 * g1_3 + B4 * g1_4 + B5 * g1_5 + B6 * g1_6)
+    m2 = q2 + h * (B1 * f2 + B3 * g2_3 + B4 * g2_4 + B5 * g2_5 + B6 * g2_6)
+    c1 = d1 + h * (B1 * e1 + B3 * z1_3 + B4 * z1_4 + B5 * z1_5 + B6 * z1_6)
+    c2 = d2 + h * (B1 * e2 + B3 * z2_3 + B4 * z2_4 + B5 * z2_5 + B6 * z2_6)
+    y1 = e1 + h * (B1 * k1 + B3 * k1_3 + B4 * k1_4 + B5 * k1_5 + B6 * k1_6)
+    y2 = e2 + h * (B1 * k2 + B3 * k2_3 + B4 * k2_4 + B5 * k2_5 + B6 * k2_6)
+    nu = u + h * (B1 * du1 + B3 * du3 + B4 * du4 + B5 * du5 + B6 * du6)
+    nw = w + h * (B1 * dw1 + B3 * dw3 + B4 * dw4 + B5 * dw5 + B6 * dw6)
     g1_7, g2_7, k1_7, k2_7 = tangent_accelerations(
         n1, n2, m1, m2, c1, c2, y1, y2, ca, cb, cc, cp, cq
     )
 
     err2 = (
-        _scaled2(h * (_E1 * q1 + _E3 * v1_3 + _E4 * v1_4 + _E5 * v1_5 + _E6 * v1_6 + _E7 * m1),
+        _scaled2(h * (E1 * q1 + E3 * v1_3 + E4 * v1_4 + E5 * v1_5 + E6 * v1_6 + E7 * m1),
                  p1, n1, rtol, atol)
-        + _scaled2(h * (_E1 * q2 + _E3 * v2_3 + _E4 * v2_4 + _E5 * v2_5 + _E6 * v2_6 + _E7 * m2),
+        + _scaled2(h * (E1 * q2 + E3 * v2_3 + E4 * v2_4 + E5 * v2_5 + E6 * v2_6 + E7 * m2),
                    p2, n2, rtol, atol)
-        + _scaled2(h * (_E1 * f1 + _E3 * g1_3 + _E4 * g1_4 + _E5 * g1_5 + _E6 * g1_6
-                        + _E7 * g1_7), q1, m1, rtol, atol)
-        + _scaled2(h * (_E1 * f2 + _E3 * g2_3 + _E4 * g2_4 + _E5 * g2_5 + _E6 * g2_6
-                        + _E7 * g2_7), q2, m2, rtol, atol)
-        + _scaled2(h * (_E1 * e1 + _E3 * z1_3 + _E4 * z1_4 + _E5 * z1_5 + _E6 * z1_6 + _E7 * y1),
+        + _scaled2(h * (E1 * f1 + E3 * g1_3 + E4 * g1_4 + E5 * g1_5 + E6 * g1_6
+                        + E7 * g1_7), q1, m1, rtol, atol)
+        + _scaled2(h * (E1 * f2 + E3 * g2_3 + E4 * g2_4 + E5 * g2_5 + E6 * g2_6
+                        + E7 * g2_7), q2, m2, rtol, atol)
+        + _scaled2(h * (E1 * e1 + E3 * z1_3 + E4 * z1_4 + E5 * z1_5 + E6 * z1_6 + E7 * y1),
                    d1, c1, rtol, atol)
-        + _scaled2(h * (_E1 * e2 + _E3 * z2_3 + _E4 * z2_4 + _E5 * z2_5 + _E6 * z2_6 + _E7 * y2),
+        + _scaled2(h * (E1 * e2 + E3 * z2_3 + E4 * z2_4 + E5 * z2_5 + E6 * z2_6 + E7 * y2),
                    d2, c2, rtol, atol)
-        + _scaled2(h * (_E1 * k1 + _E3 * k1_3 + _E4 * k1_4 + _E5 * k1_5 + _E6 * k1_6
-                        + _E7 * k1_7), e1, y1, rtol, atol)
-        + _scaled2(h * (_E1 * k2 + _E3 * k2_3 + _E4 * k2_4 + _E5 * k2_5 + _E6 * k2_6
-                        + _E7 * k2_7), e2, y2, rtol, atol)
+        + _scaled2(h * (E1 * k1 + E3 * k1_3 + E4 * k1_4 + E5 * k1_5 + E6 * k1_6
+                        + E7 * k1_7), e1, y1, rtol, atol)
+        + _scaled2(h * (E1 * k2 + E3 * k2_3 + E4 * k2_4 + E5 * k2_5 + E6 * k2_6
+                        + E7 * k2_7), e2, y2, rtol, atol)
     ) * 0.125  # fmt: skip
     return n1, n2, m1, m2, g1_7, g2_7, c1, c2, y1, y2, k1_7, k2_7, nu, nw, err2
 
