@@ -224,8 +224,9 @@ def test_hover_shows_the_stored_cell_and_a_click_plays_its_pendulum(session) -> 
 def test_a_store_being_written_gains_coloured_area_on_the_page(browser, tmp_path: Path) -> None:
     config = tiny_config(
         tmp_path / "live.zarr",
-        # Slow on purpose (a minute or more on 2 cores): the test watches it, then stops it.
-        flip={"t_max": 100.0},
+        # Slow on purpose (minutes on 2 cores, even with kernel 2.1.0): the test watches it,
+        # then stops it.
+        flip={"t_max": 400.0},
         grid={"resolution": [1024, 1024], "tile": 32},
     )
     path = tmp_path / "live.yaml"
