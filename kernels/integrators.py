@@ -39,7 +39,8 @@ FAC_MAX = 5.0
 
 
 @njit(inline="always", **FLAGS)
-def _scaled2(err, y0, y1, rtol, atol):
+def scaled_error2(err, y0, y1, rtol, atol):
+    """(err / (atol + rtol max(|y0|, |y1|)))^2: one component's share of the squared norm."""
     a0 = abs(y0)
     a1 = abs(y1)
     s = atol + rtol * (a0 if a0 > a1 else a1)
@@ -95,10 +96,10 @@ def dp5_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     e_q1 = h * (E1 * f1 + E3 * g1_3 + E4 * g1_4 + E5 * g1_5 + E6 * g1_6 + E7 * g1_7)
     e_q2 = h * (E1 * f2 + E3 * g2_3 + E4 * g2_4 + E5 * g2_5 + E6 * g2_6 + E7 * g2_7)
     err2 = 0.25 * (
-        _scaled2(e_p1, p1, n1, rtol, atol)
-        + _scaled2(e_p2, p2, n2, rtol, atol)
-        + _scaled2(e_q1, q1, m1, rtol, atol)
-        + _scaled2(e_q2, q2, m2, rtol, atol)
+        scaled_error2(e_p1, p1, n1, rtol, atol)
+        + scaled_error2(e_p2, p2, n2, rtol, atol)
+        + scaled_error2(e_q1, q1, m1, rtol, atol)
+        + scaled_error2(e_q2, q2, m2, rtol, atol)
     )
     return n1, n2, m1, m2, g1_7, g2_7, err2
 

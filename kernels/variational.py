@@ -47,6 +47,7 @@ from .integrators import (  # Dormand & Prince (1980), the tableau `simulate` st
     E5,
     E6,
     E7,
+    scaled_error2,
 )
 from .jit import FLAGS
 from .trig import sincos
@@ -95,15 +96,6 @@ def _rates(t, x1, x2, v1, v2, y1, y2, z1, z2, u, tau2, ca, cb, cc, cp, cq):
     du = t * growth_rate(y1, y2, z1, z2, k1, k2, tau2)
     dw = 2.0 * u / t if t > 0.0 else 0.0
     return g1, g2, k1, k2, du, dw
-
-
-@njit(inline="always", **FLAGS)
-def _scaled2(err, y0, y1, rtol, atol):
-    a0 = abs(y0)
-    a1 = abs(y1)
-    s = atol + rtol * (a0 if a0 > a1 else a1)
-    e = err / s
-    return e * e
 
 
 @njit(inline="always", **FLAGS)
@@ -195,21 +187,21 @@ def variational_step(
     )
 
     err2 = (
-        _scaled2(h * (E1 * q1 + E3 * v1_3 + E4 * v1_4 + E5 * v1_5 + E6 * v1_6 + E7 * m1),
+        scaled_error2(h * (E1 * q1 + E3 * v1_3 + E4 * v1_4 + E5 * v1_5 + E6 * v1_6 + E7 * m1),
                  p1, n1, rtol, atol)
-        + _scaled2(h * (E1 * q2 + E3 * v2_3 + E4 * v2_4 + E5 * v2_5 + E6 * v2_6 + E7 * m2),
+        + scaled_error2(h * (E1 * q2 + E3 * v2_3 + E4 * v2_4 + E5 * v2_5 + E6 * v2_6 + E7 * m2),
                    p2, n2, rtol, atol)
-        + _scaled2(h * (E1 * f1 + E3 * g1_3 + E4 * g1_4 + E5 * g1_5 + E6 * g1_6
+        + scaled_error2(h * (E1 * f1 + E3 * g1_3 + E4 * g1_4 + E5 * g1_5 + E6 * g1_6
                         + E7 * g1_7), q1, m1, rtol, atol)
-        + _scaled2(h * (E1 * f2 + E3 * g2_3 + E4 * g2_4 + E5 * g2_5 + E6 * g2_6
+        + scaled_error2(h * (E1 * f2 + E3 * g2_3 + E4 * g2_4 + E5 * g2_5 + E6 * g2_6
                         + E7 * g2_7), q2, m2, rtol, atol)
-        + _scaled2(h * (E1 * e1 + E3 * z1_3 + E4 * z1_4 + E5 * z1_5 + E6 * z1_6 + E7 * y1),
+        + scaled_error2(h * (E1 * e1 + E3 * z1_3 + E4 * z1_4 + E5 * z1_5 + E6 * z1_6 + E7 * y1),
                    d1, c1, rtol, atol)
-        + _scaled2(h * (E1 * e2 + E3 * z2_3 + E4 * z2_4 + E5 * z2_5 + E6 * z2_6 + E7 * y2),
+        + scaled_error2(h * (E1 * e2 + E3 * z2_3 + E4 * z2_4 + E5 * z2_5 + E6 * z2_6 + E7 * y2),
                    d2, c2, rtol, atol)
-        + _scaled2(h * (E1 * k1 + E3 * k1_3 + E4 * k1_4 + E5 * k1_5 + E6 * k1_6
+        + scaled_error2(h * (E1 * k1 + E3 * k1_3 + E4 * k1_4 + E5 * k1_5 + E6 * k1_6
                         + E7 * k1_7), e1, y1, rtol, atol)
-        + _scaled2(h * (E1 * k2 + E3 * k2_3 + E4 * k2_4 + E5 * k2_5 + E6 * k2_6
+        + scaled_error2(h * (E1 * k2 + E3 * k2_3 + E4 * k2_4 + E5 * k2_5 + E6 * k2_6
                         + E7 * k2_7), e2, y2, rtol, atol)
     ) * 0.125  # fmt: skip
     return n1, n2, m1, m2, g1_7, g2_7, c1, c2, y1, y2, k1_7, k2_7, nu, nw, err2

@@ -19,7 +19,7 @@ import math
 from numba import njit
 
 from .dynamics import accelerations
-from .integrators import _scaled2
+from .integrators import scaled_error2
 from .jit import FLAGS
 
 # The stage matrix: A{i}_{j} is a_ij (1-based; the nodes c_i are its row sums).
@@ -238,10 +238,10 @@ def vern7_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
         + _E10 * g2_10
     )
     err2 = 0.25 * (
-        _scaled2(e_p1, p1, n1, rtol, atol)
-        + _scaled2(e_p2, p2, n2, rtol, atol)
-        + _scaled2(e_q1, q1, m1, rtol, atol)
-        + _scaled2(e_q2, q2, m2, rtol, atol)
+        scaled_error2(e_p1, p1, n1, rtol, atol)
+        + scaled_error2(e_p2, p2, n2, rtol, atol)
+        + scaled_error2(e_q1, q1, m1, rtol, atol)
+        + scaled_error2(e_q2, q2, m2, rtol, atol)
     )
     return n1, n2, m1, m2, g1, g2, err2
 
