@@ -16,7 +16,6 @@ from datetime import datetime
 
 import colorcet
 import dask.array as da
-import datashader as ds
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
@@ -25,7 +24,7 @@ import zarr
 from pipeline.pictures import ColourScale, Frame, MapInfo, Window, open_levels, read_map_info
 from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA
 from pipeline.pictures.geometry import WindowError, overlapping_cells
-from pipeline.pictures.raster import render_frame
+from pipeline.pictures.raster import frame_canvas, render_frame
 from pipeline.store import StoreLocation, last_advanced, open_store
 
 __all__ = ["IN_MEMORY_CELLS", "STATUS_NAMES", "Cell", "Layer", "MapView", "find_layers"]
@@ -191,13 +190,7 @@ def _shade_layer(array: xr.DataArray, frame: Frame, layer: Layer) -> npt.NDArray
         dims=("band", "theta2", "theta1"),
         coords={"theta1": source["theta1"], "theta2": source["theta2"]},
     )
-    canvas = ds.Canvas(
-        plot_width=frame.width,
-        plot_height=frame.height,
-        x_range=frame.window.theta1,
-        y_range=frame.window.theta2,
-    )
-    out = canvas.raster(bands, agg="mean", interpolate="nearest")
+    out = frame_canvas(frame).raster(bands, agg="mean", interpolate="nearest")
     mean, infinite, pending = np.asarray(out.values)
     if out["theta2"].values[0] > out["theta2"].values[-1]:
         mean, infinite, pending = mean[::-1], infinite[::-1], pending[::-1]

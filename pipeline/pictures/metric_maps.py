@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import datashader as ds
 import numpy as np
 import numpy.typing as npt
 import xarray as xr
@@ -25,6 +24,7 @@ from matplotlib.figure import Figure
 from pipeline.metrics import REGULAR_MEGNO
 from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA
 from pipeline.pictures.geometry import Frame, overlapping_cells
+from pipeline.pictures.raster import frame_canvas
 
 __all__ = ["METRIC_NAMES", "MetricScale", "metric_scale", "shade_metric", "write_metric_key"]
 
@@ -79,13 +79,7 @@ def aggregate_metric(array: xr.DataArray, frame: Frame) -> npt.NDArray[np.float6
     source = overlapping_cells(array, frame.window).astype(np.float64).load()
     if array.name == "flips":
         source = source.where(source >= 0)  # -1: not computed
-    canvas = ds.Canvas(
-        plot_width=frame.width,
-        plot_height=frame.height,
-        x_range=frame.window.theta1,
-        y_range=frame.window.theta2,
-    )
-    out = canvas.raster(source, agg="mean", interpolate="nearest")
+    out = frame_canvas(frame).raster(source, agg="mean", interpolate="nearest")
     values = np.asarray(out.values, dtype=np.float64)
     if out["theta2"].values[0] > out["theta2"].values[-1]:
         values = values[::-1]

@@ -35,6 +35,7 @@ __all__ = [
     "MAX_IN_MEMORY_CELLS",
     "Picture",
     "aggregate_map",
+    "frame_canvas",
     "choose_level",
     "flagged_fraction",
     "overlay_island",
@@ -108,7 +109,8 @@ def _bands(times: npt.NDArray | da.Array, scale: ColourScale) -> npt.NDArray | d
     return np.stack([u, np.isinf(times).astype(np.float32), np.isnan(times).astype(np.float32)])
 
 
-def _canvas(frame: Frame) -> ds.Canvas:
+def frame_canvas(frame: Frame) -> ds.Canvas:
+    """The datashader canvas of a frame: its pixels over its window (rad)."""
     return ds.Canvas(
         plot_width=frame.width,
         plot_height=frame.height,
@@ -127,7 +129,7 @@ def flagged_fraction(certainty: xr.DataArray, frame: Frame) -> npt.NDArray[np.fl
         dims=("band", "theta2", "theta1"),
         coords={"theta1": source["theta1"], "theta2": source["theta2"]},
     )
-    out = _canvas(frame).raster(cells, agg="mean", interpolate="nearest")
+    out = frame_canvas(frame).raster(cells, agg="mean", interpolate="nearest")
     values = np.asarray(out.values)[0]
     return values[::-1] if out["theta2"].values[0] > out["theta2"].values[-1] else values
 
@@ -152,7 +154,7 @@ def aggregate_map(
         coords={"theta1": source["theta1"], "theta2": source["theta2"]},
     )
     # Means skip non-finite values, so band 0 averages the flipping cells only.
-    out = _canvas(frame).raster(bands, agg="mean", interpolate="nearest")
+    out = frame_canvas(frame).raster(bands, agg="mean", interpolate="nearest")
     values = np.asarray(out.values)
     if out["theta2"].values[0] > out["theta2"].values[-1]:
         values = values[:, ::-1]
