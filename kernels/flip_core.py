@@ -3,9 +3,9 @@
 Each of LANES lanes holds one trajectory with its own time and step size. One sweep advances every
 lane by one Verner 7(6) step attempt (`verner7`) in a single branch-free loop that LLVM
 vectorizes; a short scalar sweep then retires lanes whose pendulum flipped (locating the crossing
-on the dense output) or whose accepted step reached t_max, and refills them at once from the
-remaining points, so no lane idles on early flippers. A lane's arithmetic never mixes with
-another's, so a point's result does not depend on which points share the call
+on Verner's interpolant, `verner7.vern7_dense`) or whose accepted step reached t_max, and refills
+them at once from the remaining points, so no lane idles on early flippers. A lane's arithmetic
+never mixes with another's, so a point's result does not depend on which points share the call
 (tests/test_flips.py::test_result_is_independent_of_batch).
 
 The last step is not clipped to land on t_max: a flip is decided on the in-step interpolant
@@ -18,9 +18,8 @@ import numpy as np
 from numba import njit
 
 from .dynamics import accelerations
-from .integrators import dense_angle
 from .jit import FLAGS
-from .verner7 import vern7_factor, vern7_step
+from .verner7 import dense_value, vern7_dense, vern7_factor, vern7_step
 
 LANES = 64
 _SAMPLES = 16  # dense-output samples per step when looking for a crossing
@@ -52,46 +51,65 @@ _FIELDS = 19
 STATE_FIELDS = ("t", "h", "theta1", "theta2", "omega1", "omega2", "alpha1", "alpha2")
 _STATE_OFFSETS = (T, H, P1, P2, Q1, Q2, F1, F2)  # the lane field of each column, in order
 _OLD_OFFSETS = (OT, OH, O1, O2, OQ1, OQ2, OF1, OF2)  # the same at the last step's start
+# What locating a step's flip needs: the step's start, its end and its length.
+_BATCH_FIELDS = (P1, P2, Q1, Q2, F1, F2, O1, O2, OQ1, OQ2, OT, OH, OF1, OF2)
 
 
 @njit(**FLAGS)
-def _excess(s, p0, p1, q0, q1, a0, a1, h, angle):
-    return abs(dense_angle(s, p0, p1, q0, q1, a0, a1, h)) - angle
+def _excess(c, s, angle):
+    return abs(dense_value(c, s)) - angle
 
 
 @njit(**FLAGS)
-def _bisect(lo, hi, p0, p1, q0, q1, a0, a1, h, angle):
-    # Invariant: excess(lo) < 0 <= excess(hi); 60 halvings reach the limit of float64.
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if mid <= lo or mid >= hi:
+def _root(c, lo, e_lo, hi, e_hi, angle):
+    # The crossing in [lo, hi], where excess(lo) < 0 <= excess(hi), by regula falsi with the
+    # Illinois rule (the end that stays twice in a row has its excess halved): superlinear, so
+    # about 10 evaluations reach the last bits where bisection takes 60. The bracket holds at
+    # every iteration, and the answer is its upper end: at or just after the crossing.
+    side = 0
+    for _ in range(100):
+        if hi - lo <= 4e-16:
             break
-        if _excess(mid, p0, p1, q0, q1, a0, a1, h, angle) >= 0.0:
-            hi = mid
+        x = (lo * e_hi - hi * e_lo) / (e_hi - e_lo)
+        if not (lo < x < hi):
+            x = 0.5 * (lo + hi)
+        e = _excess(c, x, angle)
+        if e >= 0.0:
+            hi, e_hi = x, e
+            if side == 1:
+                e_lo *= 0.5
+            side = 1
         else:
-            lo = mid
+            lo, e_lo = x, e
+            if side == -1:
+                e_hi *= 0.5
+            side = -1
     return hi
 
 
 @njit(**FLAGS)
-def crossing(p0, p1, q0, q1, a0, a1, h, angle):
-    """First s in (0, 1] where |angle(s)| reaches `angle` within a step, or -1.0 if none.
+def crossing(c, end, angle):
+    """First s in (0, 1] where |theta(s)| reaches `angle` within a step, or -1.0 if none.
 
-    Scans the dense output, so a pendulum that pokes over the top and back inside one step is
-    caught too (PHYSICS.md's first trap); tests/test_flips.py::test_grazing_flip_inside_a_step.
+    c: the angle's interpolant over the step (verner7.vern7_dense), end: its value at the step's
+    end as the step computed it (what the event test saw). Scans the interpolant, so a pendulum
+    that pokes over the top and back inside one step is caught too (PHYSICS.md's first trap);
+    tests/test_flips.py::test_grazing_flip_inside_a_step.
     """
     prev = 0.0
+    e_prev = abs(c[0]) - angle
     best_s = 0.0
     best_e = -np.inf
     for k in range(1, _SAMPLES + 1):
         s = k / _SAMPLES
-        e = abs(p1) - angle if k == _SAMPLES else _excess(s, p0, p1, q0, q1, a0, a1, h, angle)
+        e = abs(end) - angle if k == _SAMPLES else _excess(c, s, angle)
         if e >= 0.0:
-            return _bisect(prev, s, p0, p1, q0, q1, a0, a1, h, angle)
+            return _root(c, prev, e_prev, s, e, angle)
         if e > best_e:
             best_e = e
             best_s = s
         prev = s
+        e_prev = e
     if best_s >= 1.0:
         return -1.0
     # No sample is over: refine the highest interior sample by golden-section search.
@@ -100,15 +118,15 @@ def crossing(p0, p1, q0, q1, a0, a1, h, angle):
     for _ in range(50):
         a = hi - _GOLDEN * (hi - lo)
         b = lo + _GOLDEN * (hi - lo)
-        if _excess(a, p0, p1, q0, q1, a0, a1, h, angle) > _excess(
-            b, p0, p1, q0, q1, a0, a1, h, angle
-        ):
+        if _excess(c, a, angle) > _excess(c, b, angle):
             hi = b
         else:
             lo = a
     top = 0.5 * (lo + hi)
-    if _excess(top, p0, p1, q0, q1, a0, a1, h, angle) >= 0.0:
-        return _bisect(best_s - 1.0 / _SAMPLES, top, p0, p1, q0, q1, a0, a1, h, angle)
+    e_top = _excess(c, top, angle)
+    if e_top >= 0.0:
+        start = best_s - 1.0 / _SAMPLES
+        return _root(c, start, _excess(c, start, angle), top, e_top, angle)
     return -1.0
 
 
@@ -144,6 +162,10 @@ def flip_times_core(
     point = np.full(LANES, -1, dtype=np.int64)
 
     counting = steps.shape[0] > 0
+    batch = np.zeros(_FIELDS * LANES)  # steps whose flips are to be located, lane layout
+    batched = np.zeros(LANES, dtype=np.int64)  # their points
+    sure = np.zeros(LANES, dtype=np.bool_)  # whether each step ended its point
+    queued = 0
     taken = 0
     active = 0
     for j in range(LANES):
@@ -191,7 +213,10 @@ def flip_times_core(
             lane[F1 + j] = g1 if ok else lane[F1 + j]
             lane[F2 + j] = g2 if ok else lane[F2 + j]
             lane[T + j] = tj + hs if ok else tj
-        # Scalar sweep: retire and refill.
+        # Scalar sweep: retire and refill. A step where the pendulum may have flipped goes to the
+        # batch of steps to locate (`_locate`, SIMD over the batch); one that certainly ends the
+        # point (it ends over the angle, or it is the last) retires at once and is located when
+        # the batch is full, one that may not (a turn near the top) has the batch located now.
         for j in range(LANES):
             i = point[j]
             if i < 0:
@@ -200,25 +225,19 @@ def flip_times_core(
                 steps[i, 0 if lane[OK + j] else 1] += 1
             done = False
             if lane[EVENT + j]:
-                frac = 2.0  # fraction of the step at the earliest flip; > 1: none
-                h = lane[OH + j]
-                if watch1:
-                    s1 = crossing(
-                        lane[O1 + j], lane[P1 + j], lane[OQ1 + j], lane[Q1 + j],
-                        lane[OF1 + j], lane[F1 + j], h, angle,
-                    )  # fmt: skip
-                    if s1 >= 0.0:
-                        frac = s1
-                if watch2:
-                    s2 = crossing(
-                        lane[O2 + j], lane[P2 + j], lane[OQ2 + j], lane[Q2 + j],
-                        lane[OF2 + j], lane[F2 + j], h, angle,
-                    )  # fmt: skip
-                    if 0.0 <= s2 < frac:
-                        frac = s2
-                # A crossing past t_max inside the last step is not a flip by t_max.
-                if frac <= 1.0 and lane[OT + j] + frac * h <= t_max:
-                    out[i] = lane[OT + j] + frac * h
+                certain = lane[ENDED + j] or (watch1 and abs(lane[P1 + j]) >= angle)
+                certain = certain or (watch2 and abs(lane[P2 + j]) >= angle)
+                for field in _BATCH_FIELDS:
+                    batch[field + queued] = lane[field + j]
+                batched[queued] = i
+                sure[queued] = certain
+                queued += 1
+                if queued == LANES or not certain:
+                    flipped = _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1,
+                                      watch2, angle)  # fmt: skip
+                    queued = 0
+                    done = certain or flipped
+                else:
                     done = True
             if not done and lane[ENDED + j]:
                 out[i] = np.inf
@@ -234,6 +253,61 @@ def flip_times_core(
                     for field in range(P1, H + 1, LANES):
                         lane[field + j] = 0.0
                     active -= 1
+    if queued > 0:
+        _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1, watch2, angle)
+
+
+@njit(**FLAGS)
+def _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1, watch2, angle):
+    """Locate the flips of the `queued` steps in `batch` (lane layout); True if the last flipped.
+
+    Writes out[batched[k]]: the flip time, or inf for a step that certainly ended its point
+    (`sure`) without a flip by t_max. Every step goes through the same vector loop (the unused
+    slots repeat the first), so a point's flip time never depends on its batch.
+    """
+    ca, cb, cc, cp, cq = coeffs
+    for field in _BATCH_FIELDS:
+        for k in range(queued, LANES):
+            batch[field + k] = batch[field]
+    poly = np.empty(16 * LANES)
+    for k in range(LANES):
+        c1, c2 = vern7_dense(
+            batch[O1 + k], batch[O2 + k], batch[OQ1 + k], batch[OQ2 + k], batch[OF1 + k],
+            batch[OF2 + k], batch[OH + k], batch[P1 + k], batch[P2 + k], batch[Q1 + k],
+            batch[Q2 + k], batch[F1 + k], batch[F2 + k], ca, cb, cc, cp, cq,
+        )  # fmt: skip
+        for m in range(8):
+            poly[m * LANES + k] = c1[m]
+            poly[(8 + m) * LANES + k] = c2[m]
+    flipped = False
+    for k in range(queued):
+        frac = 2.0  # fraction of the step at the earliest flip; > 1: none
+        if watch1:
+            s1 = crossing(_coefficients(poly, 0, k), batch[P1 + k], angle)
+            if s1 >= 0.0:
+                frac = s1
+        if watch2:
+            s2 = crossing(_coefficients(poly, 8, k), batch[P2 + k], angle)
+            if 0.0 <= s2 < frac:
+                frac = s2
+        # A crossing past t_max inside the last step is not a flip by t_max.
+        flipped = frac <= 1.0 and batch[OT + k] + frac * batch[OH + k] <= t_max
+        if flipped:
+            out[batched[k]] = batch[OT + k] + frac * batch[OH + k]
+        elif sure[k]:
+            out[batched[k]] = np.inf
+    return flipped
+
+
+@njit(inline="always", **FLAGS)
+def _coefficients(poly, first, k):
+    # The 8 coefficients of one interpolant of slot k, from row `first` of poly.
+    return (
+        poly[first * LANES + k], poly[(first + 1) * LANES + k], poly[(first + 2) * LANES + k],
+        poly[(first + 3) * LANES + k], poly[(first + 4) * LANES + k],
+        poly[(first + 5) * LANES + k], poly[(first + 6) * LANES + k],
+        poly[(first + 7) * LANES + k],
+    )  # fmt: skip
 
 
 @njit(**FLAGS)

@@ -2,9 +2,8 @@
 
 The step is written out on scalars so that a loop over structure-of-arrays lanes compiles to one
 SIMD body (no branches: selects only, and the polynomial sin/cos of `trig`). It returns, besides
-the new state and its accelerations, the squared RMS error norm. Flips are located inside the
-step on a quintic Hermite interpolant of the angle (value, rate and acceleration at both ends, all
-known without extra evaluations), whose error is far below the step's own.
+the new state and its accelerations, the squared RMS error norm. `simulate` and the variational
+lanes use it; the flip-time lanes use Verner's 7(6) pair (`verner7`).
 """
 
 import math
@@ -110,21 +109,3 @@ def step_factor(err2):
     fac = SAFETY / math.sqrt(math.sqrt(math.sqrt(err2)))
     fac = FAC_MAX if fac > FAC_MAX else fac
     return fac if fac > FAC_MIN else FAC_MIN
-
-
-@njit(inline="always", **FLAGS)
-def dense_angle(s, p0, p1, q0, q1, a0, a1, h):
-    """An angle at fraction s in [0, 1] of a step of h seconds, by quintic Hermite interpolation.
-
-    p: angles (rad), q: rates (rad/s), a: accelerations (rad/s^2) at the two ends; the error is
-    O(h^6), below the DP5 step's own (tests/test_flips.py::test_agrees_with_scipy_dop853).
-    """
-    d = p1 - p0
-    u0 = h * q0
-    u1 = h * q1
-    v0 = h * h * a0
-    v1 = h * h * a1
-    c3 = 10.0 * d - 6.0 * u0 - 4.0 * u1 - 1.5 * v0 + 0.5 * v1
-    c4 = -15.0 * d + 8.0 * u0 + 7.0 * u1 + 1.5 * v0 - v1
-    c5 = 6.0 * d - 3.0 * u0 - 3.0 * u1 - 0.5 * v0 + 0.5 * v1
-    return p0 + s * (u0 + s * (0.5 * v0 + s * (c3 + s * (c4 + s * c5))))

@@ -14,7 +14,7 @@ import math
 from fractions import Fraction
 from functools import cache
 
-from rk_tableaus import TABLEAUS
+from rk_tableaus import TABLEAUS, VERN7_DENSE
 
 COEFFS = "ca, cb, cc, cp, cq"
 ROOTS = {"dp5": 3}  # the controller's err**(-1/2**ROOTS * 2): sqrt chains vectorize, pow does not
@@ -118,6 +118,46 @@ def check(name: str) -> dict:
     assert over > tol, (name, "satisfies order", t["order"] + 1)
     orders = {f"{k}_order": v for k, v in worst.items()}
     return dict(row_sums=float(row), doubles_minus_1=doubles - 1.0, **orders)
+
+
+def check_dense() -> dict:
+    """Residuals of Verner's 7(6) interpolant's conditions (exact arithmetic), by order.
+
+    With the extra stages appended to the tableau (stage 11 is the step's end: its row is the
+    weights b), the weights b_i(s) must reproduce s^p / gamma(tree) for every rooted tree of
+    order p, at every s; checked at s = 1/3, 1/2, 7/10 and 1 (where b_i(1) = b_i). Returns the
+    worst residual per order, 1 to 8.
+    """
+    t = exact("vern7")
+    a = dict(t["a"])
+    a.update({k: Fraction(v) for k, v in VERN7_DENSE["a"].items()})
+    a.update({(11, j): w for j, w in t["b"].items()})
+    r = {k: Fraction(v) for k, v in VERN7_DENSE["r"].items()}
+    stages = VERN7_DENSE["stages"]
+    phi_cache = {}
+
+    def phi(tree):
+        if tree not in phi_cache:
+            vec = [Fraction(1)] * (stages + 1)
+            for sub in tree:
+                ps = phi(sub)
+                vec = [
+                    vec[i] * sum(a.get((i, j), 0) * ps[j] for j in range(1, i)) if i else 0
+                    for i in range(stages + 1)
+                ]
+            phi_cache[tree] = vec
+        return phi_cache[tree]
+
+    worst = dict.fromkeys(range(1, 9), 0.0)
+    for s in (Fraction(1, 3), Fraction(1, 2), Fraction(7, 10), Fraction(1)):
+        w = {i: sum(r.get((i, k), 0) * s**k for k in range(1, 8)) for i in range(1, stages + 1)}
+        for p in worst:
+            for tree in trees(p):
+                got = sum(w[i] * phi(tree)[i] for i in range(1, stages + 1))
+                worst[p] = max(worst[p], float(abs(got - s**p / _gamma(tree))))
+    ends = max(abs(sum(r.get((i, k), 0) for k in range(1, 8)) - t["b"].get(i, 0))
+               for i in range(1, stages + 1))  # fmt: skip
+    return dict(orders=worst, end_minus_b=float(ends))
 
 
 def _terms(weights, first, stage):
@@ -282,6 +322,7 @@ def lane_core(name: str, pi: bool = False, fac_max: float = 5.0, safety: float =
     safety * err**(-3/32) * err_previous**(1/16) (Gustafsson's PI, alpha 0.7/k and beta 0.4/k for
     k = 8, rounded to sums of powers of 1/2: sqrt chains vectorize, pow does not).
     """
+    import dp5_lanes
     import numpy as np
     from numba import njit
 
@@ -290,7 +331,9 @@ def lane_core(name: str, pi: bool = False, fac_max: float = 5.0, safety: float =
 
     flags = dict(fastmath={"contract"}, error_model="numpy")
     roots = ROOTS.get(name, 4)
-    ns = dict(np=np, accelerations=accelerations, crossing=fc.crossing, near_top=fc._near)
+    # Every prototype locates flips on kernel 2.0.0's quintic Hermite (no extra stages), as the
+    # work-precision comparison did.
+    ns = dict(np=np, accelerations=accelerations, crossing=dp5_lanes.crossing, near_top=fc._near)
     ns["_big"] = njit(inline="always", **flags)(lambda u, w: abs(u) if abs(u) > abs(w) else abs(w))
     chain = "err2"
     for _ in range(roots):
@@ -319,7 +362,7 @@ def lane_core(name: str, pi: bool = False, fac_max: float = 5.0, safety: float =
     ns["factor"] = njit(inline="always", **flags)(ns["factor"])
     exec(step_source(name), ns)
     ns["step"] = njit(inline="always", **flags)(ns["step"])
-    ns["load"] = njit(**flags)(fc._load.py_func)
+    ns["load"] = njit(**flags)(dp5_lanes._load.py_func)
     ns["L"] = fc.LANES
     exec(_CORE, ns)
     return njit(nogil=True, **flags)(ns["core"])

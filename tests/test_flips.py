@@ -8,6 +8,7 @@ from naive import scipy_flip
 
 import kernels
 from kernels.flip_core import LANES, crossing, flip_times_core
+from kernels.verner7 import dense_value
 
 SEED = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
 ROD = kernels.Pendulum(model="rod", g=1.0, length=1.0)
@@ -156,12 +157,26 @@ def test_grazing_flip_inside_a_step():
     # theta(t) = top - k (t - tm)^2 pokes over pi by 1e-5 rad in the middle of one step of
     # h = 0.1 s while both ends are 0.025 rad below: the step's ends alone would miss it.
     h, k, tm = 0.1, 10.0, 0.05
-    top = math.pi + 1e-5
-    p0 = p1 = top - k * tm**2
-    s = crossing(p0, p1, 2 * k * tm, -2 * k * tm, -2 * k, -2 * k, h, math.pi)
+
+    def parabola(top):
+        # theta(s h) as the interpolant's coefficients of s^0 .. s^7
+        return (top - k * tm**2, 2 * k * tm * h, -k * h * h, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    c = parabola(math.pi + 1e-5)
+    s = crossing(c, dense_value(c, 1.0), math.pi)
     assert s * h == pytest.approx(tm - math.sqrt(1e-5 / k), abs=1e-12)
     # ...and a turn just below the top is not a flip.
-    assert crossing(p0 - 2e-5, p1 - 2e-5, 2 * k * tm, -2 * k * tm, -2 * k, -2 * k, h, math.pi) == -1
+    c = parabola(math.pi - 1e-5)
+    assert crossing(c, dense_value(c, 1.0), math.pi) == -1
+
+
+def test_a_crossing_is_located_to_the_last_bits():
+    # A step that ends over the top: the located s is the first double at or over the crossing
+    # of the interpolant (regula falsi converges; the bracket ends one or two ulps wide).
+    c = (3.0, 0.25, -0.02, 0.003, 0.0, 0.0, 0.0, 0.0)
+    s = crossing(c, dense_value(c, 1.0), math.pi)
+    assert abs(dense_value(c, s)) >= math.pi
+    assert abs(dense_value(c, s - 4e-16)) < math.pi
 
 
 def test_already_over_flips_at_zero_and_island_is_inf():

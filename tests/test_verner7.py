@@ -1,4 +1,5 @@
-"""Verner's 7(6) pair of the flip-time lanes: its coefficients, its order, its energy drift."""
+"""Verner's 7(6) pair of the flip-time lanes: its coefficients, its order, its interpolant, its
+energy drift."""
 
 import sys
 from fractions import Fraction
@@ -9,7 +10,6 @@ from scipy.integrate import solve_ivp
 
 import kernels
 import kernels.verner7 as v7
-from kernels.integrators import dense_angle
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -42,6 +42,26 @@ def test_the_tableau_meets_its_order_conditions_and_no_higher():
     assert result["doubles_minus_1"] == 0.0  # the weights' doubles sum to 1 to the last bit
 
 
+def test_the_interpolant_constants_are_the_published_values_rounded_once():
+    published = {f"_X{i}_{j}": v for (i, j), v in rk_lanes.VERN7_DENSE["a"].items()}
+    published |= {f"_R{i}_{k}": v for (i, k), v in rk_lanes.VERN7_DENSE["r"].items()}
+    in_module = {k for k in vars(v7) if k[:2] in ("_X", "_R") and k[2].isdigit()}
+    assert in_module == set(published)
+    for name, value in published.items():
+        assert getattr(v7, name) == float(Fraction(value)), name
+
+
+def test_the_interpolant_meets_the_order_conditions_up_to_seven():
+    # Exact arithmetic on the published digits: every tree up to order 6 holds to the digits'
+    # rounding at every s checked; of order 7, 12 of 48 trees are off by up to 2.3e-7 in
+    # Verner's published digits (both OrdinaryDiffEq.jl's and Geant4's copies), 200 times less
+    # than order 8's 4e-5, so over the kernel's steps the error still falls as h^8 (below).
+    result = rk_lanes.check_dense()
+    assert all(result["orders"][p] < 1e-30 for p in range(1, 7))
+    assert result["orders"][7] < 1e-6 < result["orders"][8]
+    assert result["end_minus_b"] < 1e-30  # at s = 1 the weights are the step's
+
+
 def _reference(state, t):
     sol = solve_ivp(
         _rhs(SEED.coefficients()), (0.0, t), state, method="DOP853", rtol=1e-13, atol=1e-15,
@@ -50,28 +70,34 @@ def _reference(state, t):
     return sol.sol
 
 
-def test_one_step_is_of_seventh_order_and_the_interpolant_of_sixth():
+def test_one_step_and_its_interpolant_are_of_seventh_order():
     p1, p2, q1, q2 = 1.9, 2.2, 0.3, -0.4
-    f1, f2 = v7.accelerations(p1, p2, q1, q2, *SEED.coefficients())
+    co = SEED.coefficients()
+    f1, f2 = v7.accelerations(p1, p2, q1, q2, *co)
     sol = _reference([p1, p2, q1, q2], 0.2)
     errors, mid_errors = [], []
     for h in (0.2, 0.1):
-        n1, n2, m1, m2, g1, g2, err2 = v7.vern7_step(
-            p1, p2, q1, q2, f1, f2, h, 1e-9, 1e-9, *SEED.coefficients()
-        )
+        n1, n2, m1, m2, g1, g2, err2 = v7.vern7_step(p1, p2, q1, q2, f1, f2, h, 1e-9, 1e-9, *co)
         errors.append(np.max(np.abs(np.array([n1, n2, m1, m2]) - sol(h))))
         # The end's accelerations are those of the new state (the next step's first stage), to
         # the rounding of a separately compiled call (FMA contraction may differ by an ulp).
-        end = v7.accelerations(n1, n2, m1, m2, *SEED.coefficients())
+        end = v7.accelerations(n1, n2, m1, m2, *co)
         np.testing.assert_allclose((g1, g2), end, rtol=1e-14)
-        # The interpolant (quintic Hermite) ends on the step's end; in between its error is
-        # O(h^6), below the pair's order: 3e-5 rad at h = 0.2 s, 4e-7 rad at the typical 0.1 s.
-        assert dense_angle(1.0, p2, n2, q2, m2, f2, g2, h) == n2
-        mid_errors.append(abs(dense_angle(0.5, p2, n2, q2, m2, f2, g2, h) - sol(h / 2)[1]))
-    # Local error O(h^8): halving h divides it by about 2^8 = 256; the interpolant's by 2^6.
+        # Verner's interpolant ends on the step's end (to the rounding of its weights, which
+        # reach 1200 and cancel); in between its error is O(h^8) like the step's.
+        c1, c2 = v7.vern7_dense(p1, p2, q1, q2, f1, f2, h, n1, n2, m1, m2, g1, g2, *co)
+        assert abs(v7.dense_value(c1, 1.0) - n1) < 1e-13
+        assert abs(v7.dense_value(c2, 1.0) - n2) < 1e-13
+        assert (v7.dense_value(c1, 0.0), v7.dense_value(c2, 0.0)) == (p1, p2)
+        mid_errors.append(
+            max(abs(v7.dense_value(c, s) - sol(s * h)[k]) for s in (0.3, 0.5, 0.7)
+                for k, c in enumerate((c1, c2)))
+        )  # fmt: skip
+    # Local error O(h^8): halving h divides it by about 2^8 = 256, the interpolant's too.
     assert 2**7 < errors[0] / errors[1] < 2**9.5
-    assert 2**5 < mid_errors[0] / mid_errors[1] < 2**7
-    assert mid_errors[0] < 1e-4
+    assert 2**7 < mid_errors[0] / mid_errors[1] < 2**9.5
+    # 3e-9 rad mid-step at the typical 0.1 s (kernel 2.1.0's quintic Hermite: 4e-7)
+    assert mid_errors[1] < 1e-8
 
 
 def test_energy_drift_at_the_loosest_default_tolerance_is_within_the_bar():
