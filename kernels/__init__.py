@@ -40,7 +40,8 @@ from .trajectory import simulate  # noqa: E402
 # 2.0.0: the last step is no longer clipped to land on t_max (flips near t_max move by
 # ~1e-10 s), so that a map extends to a later t_max exactly.
 # 2.1.0: Verner's 7(6) pair replaces DP5(4) in the flip-time lanes, with new default tolerances.
-# 2.2.0: flips are located on Verner's own 7th-order interpolant (flip times move by ~1e-9 s).
+# 2.2.0: flips are located on Verner's own 7th-order interpolant (flip times move by ~1e-9 s);
+# the second pendulum's default tolerance is 4e-9 (was 2e-9).
 KERNEL_VERSION = "2.2.0"
 
 __all__ = [

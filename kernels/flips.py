@@ -17,15 +17,16 @@ from .starts import as_angles, mirror_unique
 
 PENDULUMS = ("second", "first", "either")
 
-# Default rtol = atol per watched pendulum, for Verner's 7(6) pair (README, "Accuracy"; measured
-# by scripts/check_accuracy.py against scipy's DOP853): a factor 3 or more inside the loosest
-# tolerance that still meets the bar, 5 or more inside the first that fails it. The second
-# pendulum agreed on 1974/1974 well-conditioned seed points up to 6e-9 and 1972 at 1e-8; the
-# first, far more sensitive to integration error, on 687/687 up to 1e-9 and 685 at 3e-9; the
-# rod's `either` over 100 s, the most demanding, on 999/999 up to 1e-10, 998 (the bar's edge) at
-# 3e-10 and 996 at 1e-9. The first's 1e-10 also keeps a late (18.7 s) rod flip within 1e-4 s of
-# the reference (tests/test_flips.py; 1.6e-4 at 3e-10).
-DEFAULT_TOLERANCE = {"second": 2e-9, "first": 1e-10, "either": 1e-10}
+# Default rtol = atol per watched pendulum, for Verner's 7(6) pair with its interpolant (README,
+# "Accuracy"; measured by scripts/check_accuracy.py against scipy's DOP853, kernel 2.2.0): at the
+# default every well-conditioned reference point agrees, and at twice the default the bar (99.9 %)
+# still holds. The second pendulum agreed on 1974/1974 well-conditioned seed points up to 6e-9,
+# 1973 at 8e-9 and 1972 (under the bar) at 1e-8; the first, far more sensitive to integration
+# error, on 687/687 up to 2e-9 and 685 at 3e-9; the rod's `either` over 100 s, the most
+# demanding, on 999/999 up to 2e-10, 998 (the bar's edge) at 3e-10 and 997 at 5e-10. The first's
+# 1e-10 also keeps a late (18.7 s) rod flip within 1e-4 s of the reference (tests/test_flips.py;
+# 1.6e-4 at 3e-10).
+DEFAULT_TOLERANCE = {"second": 4e-9, "first": 1e-10, "either": 1e-10}
 
 # A saved state under the mirror (th1, th2) -> (-th1, -th2): time and step stay, the rest flips.
 _MIRROR_SIGN = np.array([1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0])

@@ -30,10 +30,11 @@ def test_a_default_job_keeps_its_hash_and_the_chaos_section_only_counts_when_use
     default = load_job(tiny_config(tmp_path / "s.zarr"))
     assert "chaos" not in default.result_spec()
     # The hash of the flip-time-only tiny job as before the chaos metrics existed, with kernel
-    # 2.1.0's default tolerance for the second pendulum (2e-9; with 2.0.0's 5e-10 it was
+    # 2.2.0's default tolerance for the second pendulum (4e-9; with 2.1.0's 2e-9 it was
+    # 3a89dc5194b7b0f36144a13ab53f8daa670e5aff29b3022ec03c394a80dc27c0, with 2.0.0's 5e-10
     # 1db85ff5b65fd43e518ab1502458d032df70cad81574f383ead30d2573e9ab89, main 80cf4ca).
     assert default.result_hash() == (
-        "3a89dc5194b7b0f36144a13ab53f8daa670e5aff29b3022ec03c394a80dc27c0"
+        "403b8839096c30521989d1e761a8faa4de4b2bf11a205fb8fb010f6852297c59"
     )
     chaos = load_job(tiny_config(tmp_path / "s.zarr") | {"metrics": CHAOS})
     assert chaos.result_spec()["chaos"] == {

@@ -101,7 +101,7 @@ def test_one_step_and_its_interpolant_are_of_seventh_order():
 
 
 def test_energy_drift_at_the_loosest_default_tolerance_is_within_the_bar():
-    # Starts that swing without flipping for 25 s (second rule, default tolerance 2e-9): the
+    # Starts that swing without flipping for 25 s (second rule, default tolerance 4e-9): the
     # saved state near t = 25 s keeps the start's energy within 1e-6 m g l.
     rng = np.random.default_rng(5)
     a, b = rng.uniform(-2.2, 2.2, (2, 400))
