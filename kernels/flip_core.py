@@ -176,6 +176,7 @@ def flip_times_core(
 
     while active > 0:
         # Vectorized sweep: one step attempt for every lane.
+        retiring = False  # whether any lane has an event or ended
         for j in range(LANES):
             a1 = lane[P1 + j]
             a2 = lane[P2 + j]
@@ -205,6 +206,7 @@ def flip_times_core(
             )
             lane[EVENT + j] = ok & near
             lane[ENDED + j] = ok & last
+            retiring |= ok & (near | last)
             lane[OK + j] = ok
             lane[P1 + j] = n1 if ok else a1
             lane[P2 + j] = n2 if ok else a2
@@ -217,6 +219,8 @@ def flip_times_core(
         # batch of steps to locate (`_locate`, SIMD over the batch); one that certainly ends the
         # point (it ends over the angle, or it is the last) retires at once and is located when
         # the batch is full, one that may not (a turn near the top) has the batch located now.
+        if not (retiring or counting):
+            continue  # most sweeps (three in four on the seed map): nothing to retire
         for j in range(LANES):
             i = point[j]
             if i < 0:
