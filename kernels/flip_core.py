@@ -3,7 +3,7 @@
 Each of LANES lanes holds one trajectory with its own time and step size. One sweep advances every
 lane by one Verner 7(6) step attempt (`verner7`) in a single branch-free loop that LLVM
 vectorizes; a short scalar sweep then retires lanes whose pendulum flipped (locating the crossing
-on Verner's interpolant, `verner7.vern7_dense`) or whose accepted step reached t_max, and refills
+on Verner's interpolant, `dense_output`) or whose accepted step reached t_max, and refills
 them at once from the remaining points, so no lane idles on early flippers. A lane's arithmetic
 never mixes with another's, so a point's result does not depend on which points share the call
 (tests/test_flips.py::test_result_is_independent_of_batch).
@@ -17,9 +17,10 @@ extending a map is exact (tests/test_flips.py::test_continuing_equals_one_long_r
 import numpy as np
 from numba import njit
 
+from .dense_output import dense_value, vern7_dense
 from .dynamics import accelerations
 from .jit import FLAGS
-from .verner7 import dense_value, vern7_dense, vern7_factor, vern7_step
+from .verner7 import vern7_factor, vern7_step
 
 LANES = 64
 _SAMPLES = 16  # dense-output samples per step when looking for a crossing
@@ -91,10 +92,10 @@ def _root(c, lo, e_lo, hi, e_hi, angle):
 def crossing(c, end, angle):
     """First s in (0, 1] where |theta(s)| reaches `angle` within a step, or -1.0 if none.
 
-    c: the angle's interpolant over the step (verner7.vern7_dense), end: its value at the step's
-    end as the step computed it (what the event test saw). Scans the interpolant, so a pendulum
-    that pokes over the top and back inside one step is caught too (PHYSICS.md's first trap);
-    tests/test_flips.py::test_grazing_flip_inside_a_step.
+    c: the angle's interpolant over the step (dense_output.vern7_dense), end: its value at the
+    step's end as the step computed it (what the event test saw). Scans the interpolant, so a
+    pendulum that pokes over the top and back inside one step is caught too (PHYSICS.md's first
+    trap); tests/test_flips.py::test_grazing_flip_inside_a_step.
     """
     prev = 0.0
     e_prev = abs(c[0]) - angle

@@ -2,8 +2,9 @@
 
 A copy of kernels/flip_core.py as it was before Verner's 7(6) pair replaced Dormand-Prince 5(4)
 (kernel 2.1.0), so that the benchmark measures the old kernel against the new in the same run,
-with the new kernel's step counter (`steps`) added. Its DP5 step is still kernels/integrators.py's;
-its quintic Hermite interpolant is kept here since kernel 2.2.0 locates flips on Verner's. The original text:
+with the new kernel's step counter (`steps`) added. Its DP5 step is still
+kernels/integrators.py's; its quintic Hermite interpolant is kept here, since kernel 2.2.0
+locates flips on Verner's. The original text:
 
 The jitted flip-time core: structure-of-arrays lanes advanced in lock step.
 

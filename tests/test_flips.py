@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 from naive import scipy_flip
 
 import kernels
+from kernels.dense_output import dense_value
 from kernels.flip_core import LANES, crossing, flip_times_core
-from kernels.verner7 import dense_value
 
 SEED = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
 ROD = kernels.Pendulum(model="rod", g=1.0, length=1.0)

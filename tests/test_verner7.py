@@ -9,6 +9,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import kernels
+import kernels.dense_output as dense
 import kernels.verner7 as v7
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
@@ -44,11 +45,18 @@ def test_the_tableau_meets_its_order_conditions_and_no_higher():
 
 def test_the_interpolant_constants_are_the_published_values_rounded_once():
     published = {f"_X{i}_{j}": v for (i, j), v in rk_lanes.VERN7_DENSE["a"].items()}
-    published |= {f"_R{i}_{k}": v for (i, k), v in rk_lanes.VERN7_DENSE["r"].items()}
-    in_module = {k for k in vars(v7) if k[:2] in ("_X", "_R") and k[2].isdigit()}
+    in_module = {k for k in vars(dense) if k[:2] == "_X" and k[2].isdigit()}
     assert in_module == set(published)
     for name, value in published.items():
-        assert getattr(v7, name) == float(Fraction(value)), name
+        assert getattr(dense, name) == float(Fraction(value)), name
+    # _W{i}: stage i's weight polynomial, the coefficients of s^1 .. s^7 (0 where none is given)
+    r = rk_lanes.VERN7_DENSE["r"]
+    stages = {i for i, _ in r}
+    weights = {k for k in vars(dense) if k[:2] == "_W" and k[2].isdigit()}
+    assert weights == {f"_W{i}" for i in stages}
+    for i in stages:
+        expected = tuple(float(Fraction(r.get((i, k), "0"))) for k in range(1, 8))
+        assert getattr(dense, f"_W{i}") == expected, i
 
 
 def test_the_interpolant_meets_the_order_conditions_up_to_seven():
@@ -85,12 +93,12 @@ def test_one_step_and_its_interpolant_are_of_seventh_order():
         np.testing.assert_allclose((g1, g2), end, rtol=1e-14)
         # Verner's interpolant ends on the step's end (to the rounding of its weights, which
         # reach 1200 and cancel); in between its error is O(h^8) like the step's.
-        c1, c2 = v7.vern7_dense(p1, p2, q1, q2, f1, f2, h, n1, n2, m1, m2, g1, g2, *co)
-        assert abs(v7.dense_value(c1, 1.0) - n1) < 1e-13
-        assert abs(v7.dense_value(c2, 1.0) - n2) < 1e-13
-        assert (v7.dense_value(c1, 0.0), v7.dense_value(c2, 0.0)) == (p1, p2)
+        c1, c2 = dense.vern7_dense(p1, p2, q1, q2, f1, f2, h, n1, n2, m1, m2, g1, g2, *co)
+        assert abs(dense.dense_value(c1, 1.0) - n1) < 1e-13
+        assert abs(dense.dense_value(c2, 1.0) - n2) < 1e-13
+        assert (dense.dense_value(c1, 0.0), dense.dense_value(c2, 0.0)) == (p1, p2)
         mid_errors.append(
-            max(abs(v7.dense_value(c, s) - sol(s * h)[k]) for s in (0.3, 0.5, 0.7)
+            max(abs(dense.dense_value(c, s) - sol(s * h)[k]) for s in (0.3, 0.5, 0.7)
                 for k, c in enumerate((c1, c2)))
         )  # fmt: skip
     # Local error O(h^8): halving h divides it by about 2^8 = 256, the interpolant's too.
