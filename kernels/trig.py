@@ -7,6 +7,7 @@ Both are exactly odd/even (sin(-x) == -sin(x) bit for bit), which the mirror-sym
 the flip map relies on (tests/test_flips.py::test_mirror_symmetry_is_bit_exact).
 """
 
+import numpy as np
 from numba import njit
 
 from .jit import FLAGS
@@ -42,12 +43,11 @@ def sincos(x):
     z = r * r
     s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
     c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
-    # q = n - 4 round(n / 4) lies in {-2, -1, 0, 1, 2}; as a quadrant mod 4: -2 -> 2, -1 -> 3.
-    m = n * 0.25
-    q = n - 4.0 * ((m + _ROUND) - _ROUND)
-    odd = (q == 1.0) | (q == -1.0)
+    # The quadrant n mod 4 from the integer n (two's complement: -1 & 3 == 3).
+    q = np.int64(n) & 3
+    odd = (q & 1) != 0
     sv = c if odd else s
     cv = s if odd else c
-    neg_sin = (q == 2.0) | (q == -2.0) | (q == -1.0)
-    neg_cos = (q == 1.0) | (q == 2.0) | (q == -2.0)
+    neg_sin = (q & 2) != 0
+    neg_cos = ((q + 1) & 2) != 0
     return (-sv if neg_sin else sv), (-cv if neg_cos else cv)
