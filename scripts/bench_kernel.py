@@ -13,14 +13,18 @@ of cheap and expensive points is the full map's. For each flip rule (second, fir
 - agreement of the two kernels (same verdict, flip time within 0.01 s).
 
 For the seed rule it also times the plain per-point loops and scipy, as before. Times are CPU
-seconds of this single-threaded process, which other load on a shared machine disturbs less than
-wall time; still, compare the ratios, not the absolute figures.
+seconds of a single-threaded process, which other load on a shared machine disturbs less than
+wall time; the lane comparison runs in several fresh processes (`--processes`) and shows medians,
+since one process alone can land 15 % off. Compare the ratios, not the absolute figures.
 
-    python scripts/bench_kernel.py [--stride 17] [--repeat 5] [--scipy 100] [--loop-points 4000]
+    python scripts/bench_kernel.py [--stride 17] [--repeat 5] [--processes 3] [--scipy 100]
+        [--loop-points 4000]
 """
 
 import argparse
+import json
 import math
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -119,55 +123,97 @@ def lanes(core, a, b, rule, tol, count):
     return out, sec, steps.sum(axis=0) / max(a.size, 1)
 
 
-def compare_rules(a: np.ndarray, b: np.ndarray, repeat: int) -> None:
-    """The new kernel against the old for each flip rule, with counts and the rate of peak.
+KINDS = (
+    ("old DP5(4)", dp5_flip_times_core, "dp5", 6),
+    ("new Verner 7(6)", flip_times_core, "vern7", EVALUATIONS),
+)
+
+
+def measure_rules(a: np.ndarray, b: np.ndarray, repeat: int) -> dict:
+    """Per flip rule and kernel: the fastest of `repeat` runs (CPU s), step counts, agreement.
 
     Old and new alternate `repeat` times and each keeps its fastest run: on a shared machine a
     single run can be slowed by half by a neighbour's burst.
     """
-    peak, how = peak_flops()
-    kinds = (
-        ("old DP5(4)", dp5_flip_times_core, "dp5", 6),
-        ("new Verner 7(6)", flip_times_core, "vern7", EVALUATIONS),
-    )
-    print(f"peak of one core: {how}")
-    print(f"{'rule':7s} {'kernel':16s} {'tol':>6s} {'points/s':>9s} {'ratio':>6s} "
-          f"{'acc':>6s} {'rej':>5s} {'RHS/cell':>8s} {'MRHS/s':>7s} {'GFLOP/s':>7s} "
-          f"{'of peak':>7s}")  # fmt: skip
+    found = {}
     for rule in RULES:
         todo = ~kernels.never_flips(a, b, PHYSICS, pendulum=rule)
         ua, ub, _ = mirror_unique(a[todo], b[todo])
         got = {}
-        base = None
         tols = {name: OLD_TOLERANCE[rule] if name == "dp5" else kernels.default_tolerance(rule)
-                for _, _, name, _ in kinds}  # fmt: skip
+                for _, _, name, _ in KINDS}  # fmt: skip
         best = dict.fromkeys(tols, math.inf)
-        for core, name in ((k[1], k[2]) for k in kinds):
+        for core, name in ((k[1], k[2]) for k in KINDS):
             lanes(core, ua[:8], ub[:8], rule, tols[name], True)  # compile outside the timing
         for _ in range(repeat):
-            for core, name in ((k[1], k[2]) for k in kinds):
+            for core, name in ((k[1], k[2]) for k in KINDS):
                 got[name], sec, _ = lanes(core, ua, ub, rule, tols[name], False)
                 best[name] = min(best[name], sec)
-        for label, core, name, evals in kinds:
-            tol, sec, out = tols[name], best[name], got[name]
-            counted, _, (acc, rej) = lanes(core, ua, ub, rule, tol, True)
-            assert np.array_equal(counted, out, equal_nan=True), "counting changed a result"
-            rate = a.size / sec
-            base = base or rate
-            rhs = (acc + rej) * evals
-            flops = rhs * RHS_FLOPS + (acc + rej) * step_flops(name, 1 + (rule == "either"))
-            gflops = flops * ua.size / sec / 1e9
-            print(f"{rule:7s} {label:16s} {tol:6.0e} {rate:9.0f} {rate / base:5.2f}x {acc:6.0f} "
-                  f"{rej:5.0f} {rhs:8.0f} {rhs * ua.size / sec / 1e6:7.1f} {gflops:7.1f} "
-                  f"{100 * gflops * 1e9 / peak:6.1f}%")  # fmt: skip
+        row = {"cells": int(a.size), "integrated": int(ua.size)}
+        for _, core, name, _ in KINDS:
+            counted, _, (acc, rej) = lanes(core, ua, ub, rule, tols[name], True)
+            assert np.array_equal(counted, got[name], equal_nan=True), "counting changed a result"
+            row[name] = dict(tol=tols[name], sec=best[name], acc=float(acc), rej=float(rej))
         old, new = got["dp5"], got["vern7"]
         same = np.isinf(old) == np.isinf(new)
         close = np.isinf(old) | (np.abs(old - np.where(np.isinf(new), 0, new)) < 0.01)
-        print(f"{rule:7s} {ua.size} cells integrated of {a.size}; old and new agree (verdict, "
-              f"0.01 s) on {100 * np.mean(same & close):.2f} %")  # fmt: skip
+        row["agree"] = float(np.mean(same & close))
+        found[rule] = row
     _, t_full = timed(kernels.flip_times, a, b, PHYSICS, t_max=25.0, pendulum="second")
-    print(f"new kernel through flip_times (island, mirror, wrapper): {a.size / t_full:.0f} "
-          "points/s")  # fmt: skip
+    found["flip_times"] = a.size / t_full
+    return found
+
+
+def print_rules(runs: list[dict]) -> None:
+    """The table: each figure the median over the processes, the ratio's range beside it."""
+    peak, how = peak_flops()
+    print(f"peak of one core: {how}; medians of {len(runs)} process(es)")
+    print(f"{'rule':7s} {'kernel':16s} {'tol':>6s} {'points/s':>9s} {'ratio':>6s} "
+          f"{'range':>11s} {'acc':>6s} {'rej':>5s} {'RHS/cell':>8s} {'MRHS/s':>7s} "
+          f"{'GFLOP/s':>7s} {'of peak':>7s}")  # fmt: skip
+    for rule in RULES:
+        rows = [run[rule] for run in runs]
+        cells, integrated = rows[0]["cells"], rows[0]["integrated"]
+        ratios = [row["dp5"]["sec"] / row["vern7"]["sec"] for row in rows]
+        for label, _, name, evals in KINDS:
+            sec = float(np.median([row[name]["sec"] for row in rows]))
+            acc, rej, tol = (rows[0][name][k] for k in ("acc", "rej", "tol"))
+            rhs = (acc + rej) * evals
+            flops = rhs * RHS_FLOPS + (acc + rej) * step_flops(name, 1 + (rule == "either"))
+            gflops = flops * integrated / sec / 1e9
+            ratio, spread = 1.0, ""
+            if name == "vern7":
+                ratio = float(np.median(ratios))
+                spread = f"{min(ratios):.2f}-{max(ratios):.2f}x"
+            print(f"{rule:7s} {label:16s} {tol:6.0e} {cells / sec:9.0f} {ratio:5.2f}x "
+                  f"{spread:>11s} {acc:6.0f} {rej:5.0f} {rhs:8.0f} "
+                  f"{rhs * integrated / sec / 1e6:7.1f} {gflops:7.1f} "
+                  f"{100 * gflops * 1e9 / peak:6.1f}%")  # fmt: skip
+        print(f"{rule:7s} {integrated} cells integrated of {cells}; old and new agree (verdict, "
+              f"0.01 s) on {100 * rows[0]['agree']:.2f} %")  # fmt: skip
+    rate = float(np.median([run["flip_times"] for run in runs]))
+    print(f"new kernel through flip_times (island, mirror, wrapper): {rate:.0f} points/s")
+
+
+def compare_rules(args: argparse.Namespace, a: np.ndarray, b: np.ndarray) -> None:
+    """measure_rules in `args.processes` fresh processes, one after the other, then the table.
+
+    Each process loads the compiled kernels at other addresses and meets the machine at another
+    moment: single processes gave ratios up to 15 % apart, so the table shows medians.
+    """
+    if args.processes <= 1:
+        print_rules([measure_rules(a, b, args.repeat)])
+        return
+    runs = []
+    for k in range(args.processes):
+        child = [sys.executable, __file__, "--child", "--stride", str(args.stride),
+                 "--repeat", str(args.repeat)]  # fmt: skip
+        done = subprocess.run(child, capture_output=True, text=True, check=True)
+        runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        print(f"process {k + 1} of {args.processes}: seed-rule ratio "
+              f"{runs[-1]['second']['dp5']['sec'] / runs[-1]['second']['vern7']['sec']:.2f}x",
+              flush=True)  # fmt: skip
+    print_rules(runs)
 
 
 def compare_loops(a: np.ndarray, b: np.ndarray, loop_points: int, scipy_points: int) -> None:
@@ -207,10 +253,18 @@ def main() -> None:
     parser.add_argument("--scipy", type=int, default=100, help="points for scipy (default 100)")
     parser.add_argument("--loop-points", type=int, default=4000, help="points per plain loop")
     parser.add_argument("--repeat", type=int, default=5, help="timed runs per kernel (best)")
+    parser.add_argument(
+        "--processes", type=int, default=3,
+        help="fresh processes for the lane comparison, medians shown (default 3)",
+    )  # fmt: skip
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     a, b = seed_subgrid(args.stride)
+    if args.child:  # one process's measurements, as JSON for the parent
+        print(json.dumps(measure_rules(a, b, args.repeat)))
+        return
     print(f"seed sub-grid: {a.size} points (stride {args.stride} of {N}^2), single thread")
-    compare_rules(a, b, args.repeat)
+    compare_rules(args, a, b)
     compare_loops(a, b, args.loop_points, args.scipy)
 
 
