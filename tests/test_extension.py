@@ -92,11 +92,22 @@ def test_extension_works_only_the_cells_still_swinging(write_config, capsys) -> 
     assert f"{swinging // 2}/{swinging // 2} cells" in out and f"{swinging // 2:,} points" in out
 
 
-@pytest.mark.parametrize(("task", "arrays"), [(0, 1), (0, 2), (2, 3), (5, 4)])
+@pytest.mark.parametrize(
+    ("task", "arrays", "mirror_too"),
+    [(0, 1, True), (0, 2, True), (2, 3, True), (5, 4, True), (0, 0, False), (1, 1, False),
+     (3, 2, False), (4, 3, False)],
+)  # fmt: skip
 def test_an_extension_stopped_at_any_write_reads_consistently_and_resumes_to_the_same_bytes(
-    write_config, fresh_50: Path, monkeypatch: pytest.MonkeyPatch, task: int, arrays: int
+    write_config,
+    fresh_50: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    task: int,
+    arrays: int,
+    mirror_too: bool,
 ) -> None:
-    """Stop the driver after `task` whole tiles and `arrays` arrays of the next one."""
+    """Stop the driver after `task` whole tiles and `arrays` arrays of the next one; without
+    `mirror_too`, after the next array's write to that tile too, before the write to its mirror
+    (a SIGKILL between the two once left the mirror stale for good: its tile read as done)."""
     config = write_config(grid=GRID, flip={"t_max": 25.0})
     job = load_job(config)
     assert main(["run", str(config)]) == 0
@@ -106,7 +117,12 @@ def test_an_extension_stopped_at_any_write_reads_consistently_and_resumes_to_the
 
     def write_then_stop(location, tile, values, specs, mirror=None):
         if len(written) == task:
-            real_write(location, tile, values, specs[:arrays], mirror)
+            if mirror_too:
+                real_write(location, tile, values, specs[:arrays], mirror)
+            else:  # `specs` holds only the arrays that change, the horizon always
+                whole = min(arrays, len(specs) - 1)
+                real_write(location, tile, values, specs[:whole], mirror)
+                real_write(location, tile, values, specs[whole : whole + 1], None)
             raise SystemExit("killed")  # not an Exception: nothing catches it on the way out
         real_write(location, tile, values, specs, mirror)
         written.append(tile)

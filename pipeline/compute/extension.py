@@ -30,7 +30,15 @@ from pipeline.metrics import (
     continuation_values,
     status_codes,
 )
-from pipeline.store import done_tiles, job_store, open_store, read_tile, store_arrays, write_tile
+from pipeline.store import (
+    done_tiles,
+    job_store,
+    mirror_values,
+    open_store,
+    read_tile,
+    store_arrays,
+    write_tile,
+)
 from pipeline.store.horizons import extension_under_way
 from pipeline.store.layout import read_attributes
 from pipeline.store.prepare import differing_fields
@@ -157,14 +165,14 @@ def extend_task(task: TileTask, job: Job) -> TaskStats:
         name: array.reshape(*task.tile.shape, *array.shape[1:]) for name, array in values.items()
     }
     # An array none of whose values changed (a tile with no cell still swinging, or none that
-    # flipped) is not written again: the same bytes, fewer writes.
+    # flipped) is not written again: the same bytes, fewer writes. In the tile and its mirror
+    # both: a driver killed between the two writes of one array leaves the tile new and the
+    # mirror old (tests/test_extension.py, `mirror_too`).
+    mirror = read_tile(location, task.mirror, arrays) if task.mirror is not None else None
     changed = [
         spec
         for spec in _extension_order(arrays)
-        if spec.name == HORIZON
-        or not np.array_equal(
-            np.asarray(shaped[spec.name], dtype=spec.dtype), stored[spec.name], equal_nan=True
-        )
+        if spec.name == HORIZON or _differs(spec, shaped[spec.name], stored, mirror)
     ]
     write_tile(location, task.tile, shaped, changed, task.mirror)
     return TaskStats(
@@ -173,3 +181,21 @@ def extend_task(task: TileTask, job: Job) -> TaskStats:
         kernel_s=kernel_s,
         write_s=time.perf_counter() - start - kernel_s,
     )
+
+
+def _differs(
+    spec: ArraySpec,
+    values: np.ndarray,
+    stored: dict[str, np.ndarray],
+    mirror: tuple[dict[str, np.ndarray], dict[str, str]] | None,
+) -> bool:
+    """Whether the stored tile, or its mirror (read_tile's values and errors), lacks `values`."""
+    new = np.asarray(values, dtype=spec.dtype)
+    if not np.array_equal(new, stored[spec.name], equal_nan=True):
+        return True
+    if mirror is None:
+        return False
+    mirrored, errors = mirror
+    if spec.name in errors:
+        return True
+    return not np.array_equal(mirror_values(new, spec), mirrored[spec.name], equal_nan=True)

@@ -22,7 +22,14 @@ from pipeline.store.prepare import (
     store_differences,
 )
 from pipeline.store.records import read_record, write_record
-from pipeline.store.tiles import clear_tiles, done_tiles, last_advanced, read_tile, write_tile
+from pipeline.store.tiles import (
+    clear_tiles,
+    done_tiles,
+    last_advanced,
+    mirror_values,
+    read_tile,
+    write_tile,
+)
 
 __all__ = [
     "LOCK_WAIT_S",
@@ -45,6 +52,7 @@ __all__ = [
     "open_store",
     "prepare_store",
     "read_record",
+    "mirror_values",
     "read_tile",
     "saved_job",
     "store_arrays",

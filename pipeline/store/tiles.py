@@ -13,7 +13,7 @@ from pipeline.metrics import DONE_ARRAY, ArraySpec
 from pipeline.store.backend import StoreLocation, open_store
 from pipeline.tiling import Tile
 
-__all__ = ["clear_tiles", "done_tiles", "last_advanced", "read_tile", "write_tile"]
+__all__ = ["clear_tiles", "done_tiles", "last_advanced", "mirror_values", "read_tile", "write_tile"]
 
 
 def write_tile(
@@ -36,13 +36,13 @@ def write_tile(
         data = np.asarray(values[spec.name], dtype=spec.dtype)
         array[tile.rows, tile.cols] = data
         if mirror is not None:
-            array[mirror.rows, mirror.cols] = _mirrored(data, spec)
+            array[mirror.rows, mirror.cols] = mirror_values(data, spec)
 
 
-def _mirrored(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
-    # The mirror tile's values: flipped on both axes, the fields the mirror negates negated,
-    # but never a NaN (not computed), whose sign bit would make its bytes differ from the
-    # mirror tile computed on its own.
+def mirror_values(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
+    """The mirror tile's values of one array: flipped on both axes, the fields the mirror
+    negates negated, but never a NaN (not computed), whose sign bit would make its bytes differ
+    from the mirror tile computed on its own."""
     flipped = data[::-1, ::-1]
     if all(sign == 1 for sign in spec.mirror_sign):
         return flipped
