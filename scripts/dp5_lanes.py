@@ -3,8 +3,9 @@
 A copy of kernels/flip_core.py as it was before Verner's 7(6) pair replaced Dormand-Prince 5(4)
 (kernel 2.1.0), so that the benchmark measures the old kernel against the new in the same run,
 with the new kernel's step counter (`steps`) added. Its DP5 step is still
-kernels/integrators.py's; its quintic Hermite interpolant is kept here, since kernel 2.2.0
-locates flips on Verner's. The original text:
+kernels/integrators.py's; its quintic Hermite interpolant, once integrators.dense_angle, is
+the variational lanes' (`variational.hermite`), since kernel 2.2.0 locates flips on Verner's.
+The original text:
 
 The jitted flip-time core: structure-of-arrays lanes advanced in lock step.
 
@@ -28,6 +29,7 @@ from numba import njit
 from kernels.dynamics import accelerations
 from kernels.integrators import dp5_step, step_factor
 from kernels.jit import FLAGS
+from kernels.variational import hermite as dense_angle  # 2.0.0's integrators.dense_angle
 
 LANES = 64
 _SAMPLES = 16  # dense-output samples per step when looking for a crossing
@@ -59,25 +61,6 @@ _FIELDS = 19
 STATE_FIELDS = ("t", "h", "theta1", "theta2", "omega1", "omega2", "alpha1", "alpha2")
 _STATE_OFFSETS = (T, H, P1, P2, Q1, Q2, F1, F2)  # the lane field of each column, in order
 _OLD_OFFSETS = (OT, OH, O1, O2, OQ1, OQ2, OF1, OF2)  # the same at the last step's start
-
-
-# Kernel 2.0.0's dense output (kernels/integrators.py until kernel 2.2.0).
-@njit(inline="always", **FLAGS)
-def dense_angle(s, p0, p1, q0, q1, a0, a1, h):
-    """An angle at fraction s in [0, 1] of a step of h seconds, by quintic Hermite interpolation.
-
-    p: angles (rad), q: rates (rad/s), a: accelerations (rad/s^2) at the two ends; the error is
-    O(h^6), below the DP5 step's own (tests/test_flips.py::test_agrees_with_scipy_dop853).
-    """
-    d = p1 - p0
-    u0 = h * q0
-    u1 = h * q1
-    v0 = h * h * a0
-    v1 = h * h * a1
-    c3 = 10.0 * d - 6.0 * u0 - 4.0 * u1 - 1.5 * v0 + 0.5 * v1
-    c4 = -15.0 * d + 8.0 * u0 + 7.0 * u1 + 1.5 * v0 - v1
-    c5 = 6.0 * d - 3.0 * u0 - 3.0 * u1 - 0.5 * v0 + 0.5 * v1
-    return p0 + s * (u0 + s * (0.5 * v0 + s * (c3 + s * (c4 + s * c5))))
 
 
 @njit(**FLAGS)

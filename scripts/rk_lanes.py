@@ -65,6 +65,26 @@ def _gamma(tree):
     return _size(tree) * math.prod(_gamma(s) for s in tree)
 
 
+def elementary_weights(a: dict, stages: int):
+    """phi(tree) -> [Phi_i(tree) for stages i = 0..stages] (index 0 unused), cached: the
+    elementary weights of the stage matrix a[(i, j)], in exact arithmetic."""
+    cache = {}
+
+    def phi(tree):
+        if tree not in cache:
+            vec = [Fraction(1)] * (stages + 1)
+            for sub in tree:
+                ps = phi(sub)
+                vec = [
+                    vec[i] * sum(a.get((i, j), 0) * ps[j] for j in range(1, i)) if i else 0
+                    for i in range(stages + 1)
+                ]
+            cache[tree] = vec
+        return cache[tree]
+
+    return phi
+
+
 def check(name: str) -> dict:
     """Residuals of the tableau's conditions (exact arithmetic); raises if one fails."""
     t = exact(name)
@@ -81,20 +101,7 @@ def check(name: str) -> dict:
     doubles = math.fsum(float(v) for v in t["b"].values())
     slack = math.fsum(math.ulp(float(v)) / 2 for v in t["b"].values())
     assert abs(doubles - 1.0) <= slack, (name, "b in doubles sums to", doubles)
-    phi_cache = {}
-
-    def phi(tree):
-        # Phi_i(tree) for every stage i: the elementary weights
-        if tree not in phi_cache:
-            vec = [Fraction(1)] * (s + 1)
-            for sub in tree:
-                ps = phi(sub)
-                vec = [
-                    vec[i] * sum(a.get((i, j), 0) * ps[j] for j in range(1, i)) if i else 0
-                    for i in range(s + 1)
-                ]
-            phi_cache[tree] = vec
-        return phi_cache[tree]
+    phi = elementary_weights(a, s)
 
     worst = {}
     pairs = [("b", t["order"]), ("bhat", t["embedded"])]
@@ -134,19 +141,7 @@ def check_dense() -> dict:
     a.update({(11, j): w for j, w in t["b"].items()})
     r = {k: Fraction(v) for k, v in VERN7_DENSE["r"].items()}
     stages = VERN7_DENSE["stages"]
-    phi_cache = {}
-
-    def phi(tree):
-        if tree not in phi_cache:
-            vec = [Fraction(1)] * (stages + 1)
-            for sub in tree:
-                ps = phi(sub)
-                vec = [
-                    vec[i] * sum(a.get((i, j), 0) * ps[j] for j in range(1, i)) if i else 0
-                    for i in range(stages + 1)
-                ]
-            phi_cache[tree] = vec
-        return phi_cache[tree]
+    phi = elementary_weights(a, stages)
 
     worst = dict.fromkeys(range(1, 9), 0.0)
     for s in (Fraction(1, 3), Fraction(1, 2), Fraction(7, 10), Fraction(1)):
