@@ -195,7 +195,10 @@ def test_an_expired_lease_is_taken_over_by_exactly_one(s3: S3) -> None:
 def test_a_driver_killed_mid_run_on_s3_resumes_to_the_same_bytes(
     s3: S3, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    monkeypatch.setenv("DPFRACTAL_LEASE_S", "3")  # the killed driver's lease, for a short test
+    # The killed driver's lease, short for a short test. It is renewed every third of its life,
+    # so at the kill 4 to 6 s remain for the refused run below to meet it (with 3 s, a run that
+    # took 2 s to reach the lease under load found it expired and went on).
+    monkeypatch.setenv("DPFRACTAL_LEASE_S", "6")
     grid = {"resolution": [96, 96], "tile": 8}
     local = tmp_path / "local.zarr"
     flip = {"pendulum": "second", "angle": "pi", "t_max": 12.0}
@@ -215,7 +218,7 @@ def test_a_driver_killed_mid_run_on_s3_resumes_to_the_same_bytes(
     # The dead driver's lease holds the store until it expires, and the refusal says when.
     assert main(["run", str(config)]) == 2
     assert "its lease expires at" in capsys.readouterr().err
-    wait_for(lambda: not open_store(url).locked(), 10, "the dead driver's lease to expire")
+    wait_for(lambda: not open_store(url).locked(), 20, "the dead driver's lease to expire")
     assert main(["run", str(config)]) == 0
     assert s3.chunk_bytes("killed.zarr") == chunk_bytes(local)
 
