@@ -9,6 +9,7 @@ The physics travels as one frozen `Pendulum`; the flip rule as keywords.
     integrators  one Dormand-Prince 5(4) step on scalars (trajectories), the dense output
     verner7      one Verner 7(6) step on scalars (the flip-time lanes)
     dense_output Verner's 7th-order interpolant of that step (where the flips are)
+    crossings    where on that interpolant an angle first reaches the flip angle
     flip_core    the jitted SIMD-lane flip-time loop
     flips        the flip rule, the island, default tolerances, `flip_times`,
                  `continue_flips` (exact horizon extension)

@@ -7,8 +7,9 @@ from hypothesis import strategies as st
 from naive import scipy_flip
 
 import kernels
+from kernels.crossings import crossing
 from kernels.dense_output import dense_value
-from kernels.flip_core import LANES, crossing, flip_times_core
+from kernels.flip_core import LANES, flip_times_core
 
 SEED = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
 ROD = kernels.Pendulum(model="rod", g=1.0, length=1.0)

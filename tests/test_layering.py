@@ -59,7 +59,7 @@ FORBIDDEN = defaultdict(set, {wing: TERMINAL | DRAWING for wing in WINGS}) | {
 # The one module allowed past MAX_LINES: the SIMD lane loop reads best as one piece (its state
 # layout, the vectorized sweep and the scalar retire/refill sweep share offsets).
 MAX_LINES = 300
-LONG_MODULES = {"kernels.flip_core"}
+LONG_MODULES: set[str] = set()
 # Names that every command module defines on purpose (the list of its commands).
 SHARED_NAMES = {"COMMANDS"}
 
