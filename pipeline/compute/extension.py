@@ -167,13 +167,23 @@ def extend_task(task: TileTask, job: Job) -> TaskStats:
     # An array none of whose values changed (a tile with no cell still swinging, or none that
     # flipped) is not written again: the same bytes, fewer writes. In the tile and its mirror
     # both: a driver killed between the two writes of one array leaves the tile new and the
-    # mirror old (tests/test_extension.py, `mirror_too`).
-    mirror = read_tile(location, task.mirror, arrays) if task.mirror is not None else None
-    changed = [
-        spec
-        for spec in _extension_order(arrays)
-        if spec.name == HORIZON or _differs(spec, shaped[spec.name], stored, mirror)
+    # mirror old (tests/test_extension.py, `mirror_too`); the mirror is read only for the
+    # arrays the tile already holds.
+    order = _extension_order(arrays)
+    new = {spec.name: np.asarray(shaped[spec.name], dtype=spec.dtype) for spec in order}
+    same = [
+        spec for spec in order if spec.name != HORIZON and _equal(new[spec.name], stored[spec.name])
     ]
+    if same and task.mirror is not None:
+        mirrored, errors = read_tile(location, task.mirror, same)
+        same = [
+            spec
+            for spec in same
+            if spec.name not in errors
+            and _equal(mirror_values(new[spec.name], spec), mirrored[spec.name])
+        ]
+    kept = {spec.name for spec in same}
+    changed = [spec for spec in order if spec.name not in kept]
     write_tile(location, task.tile, shaped, changed, task.mirror)
     return TaskStats(
         points=int(going.sum()),
@@ -183,19 +193,5 @@ def extend_task(task: TileTask, job: Job) -> TaskStats:
     )
 
 
-def _differs(
-    spec: ArraySpec,
-    values: np.ndarray,
-    stored: dict[str, np.ndarray],
-    mirror: tuple[dict[str, np.ndarray], dict[str, str]] | None,
-) -> bool:
-    """Whether the stored tile, or its mirror (read_tile's values and errors), lacks `values`."""
-    new = np.asarray(values, dtype=spec.dtype)
-    if not np.array_equal(new, stored[spec.name], equal_nan=True):
-        return True
-    if mirror is None:
-        return False
-    mirrored, errors = mirror
-    if spec.name in errors:
-        return True
-    return not np.array_equal(mirror_values(new, spec), mirrored[spec.name], equal_nan=True)
+def _equal(a: np.ndarray, b: np.ndarray) -> bool:
+    return np.array_equal(a, b, equal_nan=True)  # NaN is "not computed", equal to itself
