@@ -150,3 +150,52 @@ def test_every_level_is_checksummed(store: Path) -> None:
         group = zarr.open_group(store, path=level, mode="r")
         for name in ("flip_time", "status", "theta1", "theta2"):
             assert is_checksummed(group[name]), f"level {level}: {name}"
+
+
+def test_an_ome_zarr_reader_opens_every_level_onto_the_stored_cell_centres(store: Path) -> None:
+    from ome_zarr.io import parse_url
+    from ome_zarr.reader import Reader
+
+    (image, *_) = Reader(parse_url(str(store)))()
+    assert [axis["name"] for axis in image.metadata["axes"]] == ["theta2", "theta1"]
+    levels = open_levels(store)
+    assert len(image.data) == len(levels) == 3
+    for data, transforms, level in zip(
+        image.data, image.metadata["coordinateTransformations"], levels, strict=True
+    ):
+        np.testing.assert_array_equal(np.asarray(data), level["flip_time"].values)
+        (scale,) = [t["scale"] for t in transforms if t["type"] == "scale"]
+        (translation,) = [t["translation"] for t in transforms if t["type"] == "translation"]
+        for axis, name in enumerate(("theta2", "theta1")):
+            index = np.arange(level.sizes[name])
+            np.testing.assert_allclose(
+                translation[axis] + scale[axis] * index, level[name].values, rtol=0, atol=1e-12
+            )
+
+
+def test_the_ome_attributes_follow_ome_zarr_0_5_with_dimension_names_and_a_window(
+    store: Path,
+) -> None:
+    group = zarr.open_group(store, mode="r")
+    ome = group.attrs["ome"]
+    assert ome["version"] == "0.5" and "version" not in ome["multiscales"][0]  # 0.5 moved it
+    (multiscale,) = ome["multiscales"]
+    assert [(a["name"], a["type"]) for a in multiscale["axes"]] == [
+        ("theta2", "space"),
+        ("theta1", "space"),
+    ]
+    paths = [d["path"] for d in multiscale["datasets"]]
+    assert paths == ["flip_time", "1/flip_time", "2/flip_time"]
+    scales = []
+    for dataset in multiscale["datasets"]:
+        kinds = [t["type"] for t in dataset["coordinateTransformations"]]
+        assert kinds == ["scale", "translation"]  # 0.5: exactly one scale, then a translation
+        scales.append(dataset["coordinateTransformations"][0]["scale"])
+        assert group[dataset["path"]].metadata.dimension_names == ("theta2", "theta1")
+    assert scales[1] == pytest.approx([2 * s for s in scales[0]])  # each level halves the cells
+    (channel,) = ome["omero"]["channels"]
+    t_max = read_map_info(open_map(store)).t_max
+    assert channel["window"]["end"] == channel["window"]["max"] == t_max
+    assert 0 < channel["window"]["start"] < t_max
+    # dpfractal's own description stays beside it, for open_levels and older readers
+    assert [d["path"] for d in group.attrs["multiscales"][0]["datasets"]] == [".", "1", "2"]

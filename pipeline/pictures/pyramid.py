@@ -6,6 +6,11 @@ class of the level-0 cells under it (not computed, no flip, flipped; ties in tha
 when flipped, the geometric mean flip time of its flipping cells: the same rule as a render, so
 a render made from a level looks like one made from level 0. Levels are computed from level 0
 directly, not from each other, so no level compounds another's rounding.
+
+The levels are described twice in the root's attributes: `multiscales` (dpfractal's own, which
+`open_levels` reads) and `ome` (OME-Zarr 0.5: axes, one scale and one translation per level
+mapping array indices onto the stored cell centres, an `omero` display window), so napari and
+other OME-Zarr readers open the map (tests/test_pyramid.py reads it with ome-zarr-py).
 """
 
 from __future__ import annotations
@@ -26,12 +31,18 @@ from pipeline.pictures.raster import aggregate_map
 from pipeline.store import StoreBackend, StoreLocation, last_advanced, lock_store, open_store
 from pipeline.store.layout import CHUNK_CODECS
 
-__all__ = ["TILE_PX", "open_levels", "plan_levels", "write_pyramid"]
+__all__ = ["TILE_PX", "ome_metadata", "open_levels", "plan_levels", "write_pyramid"]
 
 log = logging.getLogger(__name__)
 
 TILE_PX = 256
 MULTISCALES_VERSION = "0.1"
+OME_ZARR_VERSION = "0.5"
+_AXES = [
+    {"name": "theta2", "type": "space", "unit": "radian"},
+    {"name": "theta1", "type": "space", "unit": "radian"},
+]
+_METHOD = "plurality class per block; geometric mean flip time of its flipping cells"
 # Level status codes: the pixel classes mapped onto the store's own codes (no island code: a
 # level cell is a block, and "no flip by t_max" covers the island too).
 _LEVEL_STATUS = {PENDING: 0, FLIPPED: 1, NO_FLIP: 2}
@@ -94,6 +105,7 @@ def _write_levels(store: StoreBackend, tile: int, progress: Callable[[int], None
     info = read_map_info(root)
     shapes = plan_levels(info.shape, tile)
     datasets = [{"path": ".", "level": 0, "shape": list(info.shape)}]
+    levels = [root]
     for level, shape in enumerate(shapes, start=1):
         level_ds = _level_dataset(root, info, shape)
         chunks = {"theta2": min(TILE_PX, shape[0]), "theta1": min(TILE_PX, shape[1])}
@@ -107,6 +119,7 @@ def _write_levels(store: StoreBackend, tile: int, progress: Callable[[int], None
             encoding=encoding,
         )
         datasets.append({"path": str(level), "level": level, "shape": list(shape)})
+        levels.append(level_ds)
         log.info("pyramid level %d: %d x %d cells", level, shape[1], shape[0])
         if progress is not None:
             progress(level)
@@ -116,21 +129,80 @@ def _write_levels(store: StoreBackend, tile: int, progress: Callable[[int], None
             "version": MULTISCALES_VERSION,
             "name": "flip_time",
             "type": "reduce",
-            "method": "plurality class per block; geometric mean flip time of its flipping cells",
-            "axes": [
-                {"name": "theta2", "type": "space", "unit": "radian"},
-                {"name": "theta1", "type": "space", "unit": "radian"},
-            ],
+            "method": _METHOD,
+            "axes": _AXES,
             "datasets": datasets,
             "map_last_advanced": None if advanced is None else advanced.isoformat(),
         }
     ]
+    group.attrs["ome"] = ome_metadata(levels, info)
     with warnings.catch_warnings():
         # zarr warns that consolidated metadata is not yet in the v3 spec; the store is
         # consolidated (store/layout.py does so), so it must be again to show the new groups.
         warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
         zarr.consolidate_metadata(store.zarr_root())
     return len(shapes)
+
+
+def _index_transform(centres: np.ndarray, extent: tuple[float, float]) -> tuple[float, float]:
+    """(scale, translation) taking an array index to its cell centre, rad: c = t + s * i."""
+    if len(centres) == 1:
+        return extent[1] - extent[0], float(centres[0])
+    return (float(centres[-1]) - float(centres[0])) / (len(centres) - 1), float(centres[0])
+
+
+def ome_metadata(levels: list[xr.Dataset], info: MapInfo) -> dict[str, object]:
+    """The OME-Zarr 0.5 `ome` attributes of a root whose levels are `levels` (root first).
+
+    Level k's array is `k/flip_time` (level 0: `flip_time`); its pixel (row, column) maps onto
+    (θ2, θ1) = translation + scale * index, the cell centres stored beside it. The display
+    window is the one `render` draws with: one sqrt(l/g) (or t_max / 10) to t_max, in s.
+    """
+    datasets = []
+    for level, dataset in enumerate(levels):
+        scale, translation = zip(
+            _index_transform(dataset["theta2"].values, info.extent.theta2),
+            _index_transform(dataset["theta1"].values, info.extent.theta1),
+            strict=True,
+        )
+        datasets.append(
+            {
+                "path": "flip_time" if level == 0 else f"{level}/flip_time",
+                "coordinateTransformations": [
+                    {"type": "scale", "scale": list(scale)},
+                    {"type": "translation", "translation": list(translation)},
+                ],
+            }
+        )
+    low, high = info.colour_scale("log").span
+    return {
+        "version": OME_ZARR_VERSION,
+        "multiscales": [
+            {
+                "name": "flip_time",
+                "axes": _AXES,
+                "datasets": datasets,
+                "type": "reduce",
+                "metadata": {"method": _METHOD, "units": "s"},
+            }
+        ],
+        "omero": {
+            "name": "flip_time",
+            "channels": [
+                {
+                    # NaN (not computed) and inf (no flip by t_max) lie outside the window.
+                    "label": "flip time (s)",
+                    "color": "FFFFFF",
+                    "active": True,
+                    "coefficient": 1.0,
+                    "family": "linear",
+                    "inverted": False,
+                    "window": {"min": 0.0, "max": high, "start": low, "end": high},
+                }
+            ],
+            "rdefs": {"model": "greyscale", "defaultT": 0, "defaultZ": 0},
+        },
+    }
 
 
 def open_levels(location: StoreLocation) -> list[xr.Dataset]:
