@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,7 +23,9 @@ from conftest import S3, DaskCluster, chunk_bytes, tiny_config, wait_for
 from pipeline.cli import main
 from pipeline.config import load_job
 from pipeline.store import StoreLocked, done_tiles, open_store
-from pipeline.store.objects import LOCK_KEY, ObjectBackend, _take
+from pipeline.store.lease import LOCK_KEY
+from pipeline.store.lease import take_lease as _take
+from pipeline.store.objects import ObjectBackend
 from pipeline.tiling import plan_tiles
 
 GRID = {"resolution": [32, 24], "tile": 8}
@@ -176,8 +179,9 @@ def test_store_options_with_numbers_and_a_missing_scheduler_file_are_one_line(
 def test_an_expired_lease_is_taken_over_by_exactly_one(s3: S3) -> None:
     # A driver killed by SIGKILL leaves its lease behind; once expired, one taker wins the CAS.
     store = s3.store("dead.zarr.lock")
-    dead = {"owner": "gone", "host": "elsewhere", "pid": 1, "expires": 0.0}
+    dead = {"owner": "gone", "host": "elsewhere", "pid": 1, "lease_s": 0.0}
     obstore.put(store, LOCK_KEY, json.dumps(dead).encode(), mode="create")
+    time.sleep(1.1)  # Last-Modified has whole seconds: a lease is live for one more (lease.py)
     barrier, wins = threading.Barrier(4), []
 
     def take() -> None:
@@ -251,7 +255,6 @@ def test_workers_elsewhere_need_only_the_url(
     [
         ("s3://no-such-bucket-here/x.zarr", {}, "NoSuchBucket"),
         ("ftp://host/x.zarr", {}, "unsupported URL scheme 'ftp'"),
-        ("s3://{bucket}/x.zarr", {"AWS_ENDPOINT_URL": "http://127.0.0.1:9"}, "does not answer"),
     ],
 )
 def test_bad_object_stores_are_one_line_exit_2(
@@ -264,6 +267,20 @@ def test_bad_object_stores_are_one_line_exit_2(
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert S3.SECRET not in err
+
+
+def test_an_endpoint_that_never_answers_is_one_line_exit_1_once_the_retry_budget_is_spent(
+    s3: S3, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    # Nobody listens there: no different from an outage, so it is retried (exit 1, as for a
+    # scheduler that does not answer), within a budget made short here.
+    monkeypatch.setenv("AWS_ENDPOINT_URL", "http://127.0.0.1:9")
+    url = s3.url("x.zarr")
+    config = _config(tmp_path, url, store_options={"retry_timeout": "1s"})
+    assert main(["run", str(config)]) == 1
+    err = capsys.readouterr().err
+    assert "does not answer" in err and "retry budget" in err and url in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_submit_to_s3_survives_a_killed_worker(

@@ -26,6 +26,7 @@ from pipeline.errors import RunFailed
 from pipeline.metrics import DONE_ARRAY, job_metrics, skip_mask
 from pipeline.store import (
     StoreError,
+    StoreUnavailable,
     clear_tiles,
     job_store,
     last_advanced,
@@ -127,6 +128,8 @@ def _coordinate_problems(job: Job) -> tuple[str, ...]:
     for name, expected in axis_centres(job.grid).items():
         try:
             stored = np.asarray(zarr.open_array(root, path=name, mode="r")[:])
+        except StoreUnavailable:
+            raise  # the store did not answer: that is no damage
         except Exception as exc:  # noqa: BLE001 - any failure to decode is damage
             problems.append(f"{name} cannot be read ({type(exc).__name__}: {exc})"[:300])
             continue

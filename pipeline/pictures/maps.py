@@ -14,7 +14,7 @@ from pipeline.config import ConfigError, Job, load_job
 from pipeline.metrics import DONE_ARRAY, HORIZON, STATUS_FLIPPED, STATUS_NO_FLIP
 from pipeline.pictures.colours import ColourScale, Scheme
 from pipeline.pictures.geometry import Window, cells_window
-from pipeline.store import StoreError, StoreLocation, open_store
+from pipeline.store import StoreError, StoreLocation, StoreUnavailable, open_store
 
 __all__ = ["MapInfo", "at_horizon", "at_shorter_horizon", "open_map", "read_map_info"]
 
@@ -71,6 +71,8 @@ def open_map(location: StoreLocation) -> xr.Dataset:
         raise StoreError(f"{store.location}: no such store")
     try:
         dataset = xr.open_zarr(store.zarr_root(read_only=True), consolidated=None)
+    except StoreUnavailable:
+        raise
     except Exception as exc:  # zarr and xarray raise many kinds for a folder that is no store
         raise StoreError(f"{store.location}: not a zarr store ({exc})") from None
     if "flip_time" not in dataset or dataset["flip_time"].dims != ("theta2", "theta1"):

@@ -22,6 +22,7 @@ from pipeline.store.prepare import (
     store_differences,
 )
 from pipeline.store.records import read_record, write_record
+from pipeline.store.retries import StoreUnavailable
 from pipeline.store.tiles import (
     clear_tiles,
     done_tiles,
@@ -32,6 +33,7 @@ from pipeline.store.tiles import (
 )
 
 __all__ = [
+    "StoreUnavailable",
     "LOCK_WAIT_S",
     "LocalBackend",
     "StoreBackend",

@@ -43,6 +43,7 @@ from pipeline.metrics import (
 )
 from pipeline.store.backend import StoreBackend, job_store
 from pipeline.store.errors import StoreError
+from pipeline.store.retries import StoreUnavailable
 from pipeline.tiling import axis_centres
 
 __all__ = [
@@ -207,6 +208,8 @@ def check_arrays(store: StoreBackend, job: Job) -> None:
     for name in (*names, *COORDINATES):
         try:
             zarr.open_array(root, path=name, mode="r")
+        except StoreUnavailable:
+            raise  # the store did not answer: nothing is known about its data
         except Exception as exc:  # noqa: BLE001 - zarr raises many kinds; all mean "damaged"
             raise StoreError(
                 f"{store.location} is damaged: its {name} array cannot be read "

@@ -10,46 +10,44 @@ which `status` and resume depend on. Notebooks still open the store with
 
 from __future__ import annotations
 
-import _thread
 import contextlib
-import json
 import logging
 import os
-import re
-import socket
-import threading
 import time
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
-from typing import Any
+from typing import Any, TypeVar
 
 import obstore
-from obstore.exceptions import AlreadyExistsError, BaseError, PreconditionError
+from obstore.exceptions import BaseError
 from zarr.abc.store import Store
-from zarr.storage import ObjectStore
 
 from pipeline.locations import redact
 from pipeline.store.errors import StoreError, StoreLocked
+from pipeline.store.lease import (
+    LOCK_SUFFIX,
+    Renewal,
+    lease_left_s,
+    read_lease,
+    server_now,
+    take_lease,
+)
+from pipeline.store.object_zarr import RetryingObjectStore
+from pipeline.store.retries import (
+    RETRY_KEYS,
+    RetryPolicy,
+    StoreUnavailable,
+    one_line,
+    retry,
+)
 
-__all__ = ["LEASE_S", "LOCK_KEY", "LOCK_SUFFIX", "ObjectBackend"]
+__all__ = ["ObjectBackend"]
 
 logger = logging.getLogger(__name__)
 
-# The lease lives beside the store (URL + ".lock"), not in it: zarr lists a store's members and
-# warns about foreign objects.
-LOCK_SUFFIX = ".lock"
-LOCK_KEY = "lease.json"
-# A lease lives this long (s) unless its driver renews it (every third of it): a driver killed
-# by SIGKILL holds the store for at most that. DPFRACTAL_LEASE_S sets another (tests use 3 s).
-LEASE_S = 30.0
-
-
-def lease_s() -> float:
-    """The lease's lifetime in s: DPFRACTAL_LEASE_S, else LEASE_S."""
-    return float(os.environ.get("DPFRACTAL_LEASE_S", LEASE_S))
-
+T = TypeVar("T")
 
 # obstore's options that configure its HTTP client rather than the store itself.
 _CLIENT_KEYS = {
@@ -61,9 +59,10 @@ _CLIENT_KEYS = {
     "proxy_url",
     "user_agent",
 }
-# Bounded waits: an unreachable endpoint is an error within about half a minute, not a hang.
-_CLIENT_DEFAULTS = {"connect_timeout": timedelta(seconds=5), "timeout": timedelta(seconds=60)}
-_RETRIES = {"max_retries": 3, "retry_timeout": timedelta(seconds=20)}
+# Bounded waits: a request that gets no answer (a write whose reply was lost) fails after 10 s
+# and is sent again (retries.py), well before a 60 s hang; an unreachable endpoint is an error
+# within the retry budget. A chunk is a few hundred kB at most, so 10 s is generous.
+_CLIENT_DEFAULTS = {"connect_timeout": timedelta(seconds=5), "timeout": timedelta(seconds=10)}
 
 
 def _text(value: Any) -> Any:
@@ -81,8 +80,16 @@ class ObjectBackend:
     def location(self) -> str:
         return self.url
 
+    @property
+    def policy(self) -> RetryPolicy:
+        """How requests that fail in passing are repeated (store_options: max_retries, ...)."""
+        try:
+            return RetryPolicy.from_options(dict(self.options))
+        except (TypeError, ValueError) as exc:
+            raise StoreError(f"{self.url}: {exc}") from None
+
     def _store(self, url: str | None = None) -> Any:
-        options = dict(self.options)
+        options = {k: v for k, v in self.options if k not in RETRY_KEYS}
         client = _CLIENT_DEFAULTS | {k: _text(v) for k, v in options.items() if k in _CLIENT_KEYS}
         # Client options given here replace obstore's own reading of the environment, so the
         # one that S3 emulators need (plain HTTP) is read from it as obstore would.
@@ -90,9 +97,13 @@ class ObjectBackend:
             client["allow_http"] = True
         # obstore takes strings (and booleans) for its keys: `timeout: 30` means "30" seconds.
         config = {k: _text(v) for k, v in options.items() if k not in _CLIENT_KEYS}
+        retry_config = self.policy.obstore_config()
         try:
             return obstore.store.from_url(
-                url or self.url, config=config or None, client_options=client, retry_config=_RETRIES
+                url or self.url,
+                config=config or None,
+                client_options=client,
+                retry_config=retry_config,
             )
         except (BaseError, OSError, ValueError, TypeError) as exc:
             raise StoreError(
@@ -103,57 +114,62 @@ class ObjectBackend:
         """An obstore error as one line, credentials removed: the service's own code and message
         when it sent one (`NoSuchBucket: The specified bucket does not exist`).
         """
-        text = " ".join(str(exc).split())
-        code, message = (
-            re.search(r"<Code>(.*?)</Code>", text),
-            re.search(r"<Message>(.*?)</Message>", text),
-        )
-        if code:
-            text = code.group(1) + (f": {message.group(1)}" if message else "")
-        elif "error sending request" in text or "Connection refused" in text:
-            text = "the endpoint does not answer (" + text.split(" - ")[-1][:120] + ")"
-        return redact(text, dict(self.options))[:300]
+        return redact(one_line(exc), dict(self.options))[:300]
+
+    def _retried(self, operation: str, call: Callable[[], T]) -> T:
+        """`call()` retried by the policy; a failure that is an answer becomes a StoreError."""
+        try:
+            return retry(self.policy, self.url, operation, call)
+        except StoreUnavailable as exc:
+            raise StoreUnavailable(redact(str(exc), dict(self.options))) from None
+        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
+            raise StoreError(f"{self.url}: cannot {operation} ({self.explain(exc)})") from None
 
     def zarr_root(self, read_only: bool = False) -> Store:
-        return ObjectStore(self._store(), read_only=read_only)
+        return RetryingObjectStore(
+            self._store(), read_only=read_only, policy=self.policy, location=self.url
+        )
 
     def read(self, key: str) -> bytes | None:
-        try:
-            return bytes(obstore.get(self._store(), key).bytes())
-        except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
-            return None
-        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
-            raise StoreError(f"{self.url}: cannot read {key} ({self.explain(exc)})") from None
+        store = self._store()
+
+        def get() -> bytes | None:
+            try:
+                return bytes(obstore.get(store, key).bytes())
+            except FileNotFoundError:  # obstore raises it (or NotFoundError) for a missing key
+                return None
+
+        return self._retried(f"read {key}", get)
 
     def _listing(self, prefix: str | None = None) -> list[dict[str, Any]]:
-        """The metadata of every object under `prefix` (all, for None): one paged listing."""
+        """The metadata of every object under `prefix` (all, for None): one paged listing,
+        listed again from the start if a page fails."""
         where = None if prefix is None else prefix.rstrip("/") + "/"
-        try:
-            pages = obstore.list(self._store(), prefix=where, chunk_size=1000)
+        store = self._store()
+
+        def listing() -> list[dict[str, Any]]:
+            pages = obstore.list(store, prefix=where, chunk_size=1000)
             return [meta for page in pages for meta in page]
-        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
-            what = "the store" if prefix is None else prefix
-            raise StoreError(f"{self.url}: cannot list {what} ({self.explain(exc)})") from None
+
+        return self._retried("list " + ("the store" if prefix is None else prefix), listing)
 
     def keys(self, prefix: str) -> list[str]:
         """Every object key under `prefix` (one listing, paged by the service)."""
         return [meta["path"] for meta in self._listing(prefix)]
 
     def exists(self) -> bool:
-        try:
-            page = next(iter(obstore.list(self._store(), chunk_size=1)), [])
-        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
-            raise StoreError(f"{self.url}: cannot reach the store ({self.explain(exc)})") from None
+        store = self._store()
+        page = self._retried(
+            "reach the store", lambda: next(iter(obstore.list(store, chunk_size=1)), [])
+        )
         return bool(page)
 
     def check_location(self) -> None:
         self.exists()  # reaches the bucket: a missing bucket or bad credentials fail here
 
     def entries(self) -> list[str]:
-        try:
-            listing = obstore.list_with_delimiter(self._store())
-        except (BaseError, OSError) as exc:  # obstore raises OSErrors too (missing, denied)
-            raise StoreError(f"{self.url}: cannot list the store ({self.explain(exc)})") from None
+        store = self._store()
+        listing = self._retried("list the store", lambda: obstore.list_with_delimiter(store))
         names = [prefix.rstrip("/") for prefix in listing["common_prefixes"]]
         names += [meta["path"] for meta in listing["objects"]]
         return sorted(names)
@@ -162,7 +178,8 @@ class ObjectBackend:
         store = self._store()
         keys = [meta["path"] for meta in self._listing()]
         for start in range(0, len(keys), 1000):
-            obstore.delete(store, keys[start : start + 1000])
+            batch = keys[start : start + 1000]
+            self._retried(f"delete {batch[0]}", lambda batch=batch: obstore.delete(store, batch))
 
     def newest_write(self, prefix: str) -> datetime | None:
         times = [meta["last_modified"] for meta in self._listing(prefix)]
@@ -173,21 +190,21 @@ class ObjectBackend:
         """A lease object, created with If-None-Match and renewed on its ETag (If-Match).
 
         Exactly one driver creates it; an expired lease (its driver died) is taken over by
-        compare-and-swap, so two drivers racing for it cannot both win.
+        compare-and-swap, so two drivers racing for it cannot both win. Expiry is judged on
+        the object store's clock (the lease's Last-Modified against a probe written now), never
+        by comparing this host's clock with the holder's.
         """
         store = self._lock_store()
         token = uuid.uuid4().hex
         deadline = time.monotonic() + wait_s
         while True:
-            try:
-                tag, holder = _take(store, token)
-            except (BaseError, OSError) as exc:  # e.g. AccessDenied: a read-only bucket
-                why = self.explain(exc)
-                raise StoreError(f"{self.url}: cannot take the store's lock ({why})") from None
+            # A refusal (AccessDenied: a read-only bucket) is a StoreError naming the lock.
+            tag, holder = self._retried("take the store's lock", lambda: take_lease(store, token))
             if tag is not None:
                 break
             if time.monotonic() >= deadline:
-                expires = datetime.fromtimestamp(holder.get("expires", 0)).astimezone()
+                left = max(0.0, float(holder.get("left_s", 0.0)))
+                expires = datetime.now().astimezone() + timedelta(seconds=left)
                 who = f"{holder.get('host', '?')}, pid {holder.get('pid', '?')}"
                 raise StoreLocked(
                     f"{self.url} is in use by another dpfractal driver ({who}); its lease "
@@ -195,7 +212,7 @@ class ObjectBackend:
                     "(`dpfractal status` follows it) or stop it"
                 )
             time.sleep(min(0.5, max(0.0, deadline - time.monotonic())))
-        renewal = _Renewal(store, token, tag)
+        renewal = Renewal(store, token, tag)
         renewal.start()
         try:
             yield
@@ -207,88 +224,16 @@ class ObjectBackend:
 
     def locked(self) -> bool:
         """Whether a live (unexpired) lease is on the store, without taking it."""
+        store = self._lock_store()
         try:
-            holder = json.loads(bytes(obstore.get(self._lock_store(), LOCK_KEY).bytes()))
-        except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
-            return False
-        except (BaseError, OSError, ValueError):
+            current = self._retried("read the store's lock", lambda: read_lease(store))
+        except StoreError:
             return True  # unreadable: assume a driver, rather than two
-        return isinstance(holder, dict) and float(holder.get("expires", 0) or 0) > time.time()
-
-
-def _lease(token: str, expires: float | None = None) -> bytes:
-    holder = {"owner": token, "host": socket.gethostname(), "pid": os.getpid()}
-    holder["expires"] = time.time() + lease_s() if expires is None else expires
-    return json.dumps(holder).encode()
-
-
-def _take(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
-    """(the lease's ETag, {}) if this driver now holds it, else (None, the holder's lease)."""
-    try:
-        return obstore.put(store, LOCK_KEY, _lease(token), mode="create")["e_tag"], {}
-    except AlreadyExistsError:
-        pass
-    try:
-        current = obstore.get(store, LOCK_KEY)
-        tag = current.meta["e_tag"]  # first: a torn lease is still replaced on its ETag
-        raw = bytes(current.bytes())
-    except FileNotFoundError:  # obstore raises it (or its NotFoundError) for a missing key
-        return None, {}  # released just now: try again
-    try:
-        holder = json.loads(raw)
-    except ValueError:
-        holder = {}
-    if not isinstance(holder, dict):
-        holder = {}  # a torn or foreign lease object: expired, so taken over
-    try:
-        expires = float(holder.get("expires", 0))
-    except (TypeError, ValueError):
-        expires = 0.0
-    if expires > time.time():
-        return None, holder
-    try:
-        return obstore.put(store, LOCK_KEY, _lease(token), mode={"e_tag": tag})["e_tag"], {}
-    except (PreconditionError, AlreadyExistsError):
-        return None, holder  # another driver took the expired lease first
-
-
-class _Renewal(threading.Thread):
-    """Renews a held lease every third of its lifetime by compare-and-swap.
-
-    A lease lost (taken over, or not renewed for most of its lifetime) interrupts the driver,
-    so that two drivers never write at once; stopping releases it by writing it expired, on its
-    ETag, so that a lease another driver took meanwhile is never touched.
-    """
-
-    def __init__(self, store: Any, token: str, tag: str) -> None:
-        super().__init__(name="dpfractal-lease", daemon=True)
-        self._store, self._token, self._tag = store, token, tag
-        self._stopping = threading.Event()
-        self._renewed = time.monotonic()
-
-    def run(self) -> None:
-        while not self._stopping.wait(lease_s() / 3):
-            try:
-                self._tag = obstore.put(
-                    self._store, LOCK_KEY, _lease(self._token), mode={"e_tag": self._tag}
-                )["e_tag"]
-                self._renewed = time.monotonic()
-                continue
-            except PreconditionError:
-                logger.error("the store's lease was taken over by another driver; stopping")
-            except (BaseError, OSError) as exc:  # a passing network error: try at the next turn
-                if time.monotonic() - self._renewed < 0.8 * lease_s():
-                    logger.warning("could not renew the store's lease (%s)", type(exc).__name__)
-                    continue
-                logger.error("the store's lease could not be renewed in time; stopping")
-            if not self._stopping.is_set():
-                _thread.interrupt_main()  # the driver stops, keeping its finished tiles
-            return
-
-    def stop(self) -> None:
-        self._stopping.set()
-        self.join()
+        if current is None:
+            return False
+        _, holder, written = current
         try:
-            obstore.put(self._store, LOCK_KEY, _lease(self._token, 0.0), mode={"e_tag": self._tag})
-        except (BaseError, OSError):
-            pass  # taken over, gone or unreachable: it expires by itself
+            now = self._retried("read the store's clock", lambda: server_now(store))
+        except StoreError:
+            return True
+        return lease_left_s(holder, written, now) > 0

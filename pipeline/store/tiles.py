@@ -11,6 +11,7 @@ import zarr
 
 from pipeline.metrics import DONE_ARRAY, ArraySpec
 from pipeline.store.backend import StoreLocation, open_store
+from pipeline.store.retries import StoreUnavailable
 from pipeline.tiling import Tile
 
 __all__ = ["clear_tiles", "done_tiles", "last_advanced", "mirror_values", "read_tile", "write_tile"]
@@ -89,6 +90,8 @@ def read_tile(
         try:
             array = zarr.open_array(root, path=spec.name, mode="r")
             values[spec.name] = np.asarray(array[tile.rows, tile.cols])
+        except StoreUnavailable:
+            raise  # the store did not answer: that is no damage
         except Exception as exc:  # noqa: BLE001 - every way a chunk fails to decode is damage
             # The first sentence: "Stored and computed checksum do not match", say.
             first = " ".join(str(exc).split()).split(". ")[0][:200]
