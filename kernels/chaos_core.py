@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .jit import FLAGS
+from .jit import FLAGS, INLINE
 from .variational import hermite, tangent_accelerations, top_level, variational_step
 
 _LANES = 64
@@ -31,7 +31,7 @@ _TURN1, _TURN2, _RENORM, _ENDED = (k * _LANES for k in range(28, 32))
 _FIELDS = 32
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _step_factor(err2):
     # err**(-1/4) from three square roots, as kernels/integrators.py (pow does not vectorize).
     fac = _SAFETY / math.sqrt(math.sqrt(math.sqrt(err2)))
@@ -39,7 +39,7 @@ def _step_factor(err2):
     return fac if fac > 0.2 else 0.2
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _turning(watch, p0, p1, q0, q1, h, two_pi):
     # The angle turns round within the step (its rate changes sign) and, allowing for the
     # excursion, may reach another passage band: the count then needs the extremum.

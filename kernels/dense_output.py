@@ -13,7 +13,7 @@ over a batch of steps.
 from numba import njit
 
 from .dynamics import accelerations
-from .jit import FLAGS
+from .jit import INLINE
 from .verner7 import vern7_stages
 
 # _X{i}_{j}: the extra stages' matrix.
@@ -93,7 +93,7 @@ _W16 = (0.0, -10.492146197961823, 105.35538525188011, -409.43975011988937,
         732.831448907654, -606.3044574733512, 188.0495196316683)  # fmt: skip
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def vern7_dense(p1, p2, q1, q2, f1, f2, h, n1, n2, m1, m2, e1, e2, ca, cb, cc, cp, cq):
     """Verner's interpolant of both angles over an accepted step, as polynomials in s = (t - t0)/h.
 
@@ -116,7 +116,7 @@ def vern7_dense(p1, p2, q1, q2, f1, f2, h, n1, n2, m1, m2, e1, e2, ca, cb, cc, c
     )
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _stage12(p, q, f, v, a, m, e, h):
     x = p + h * (
         _X12_1 * q
@@ -143,7 +143,7 @@ def _stage12(p, q, f, v, a, m, e, h):
     return x, w
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _stage13(p, q, f, v, a, m, e, h, w12, g12):
     x = p + h * (
         _X13_1 * q
@@ -170,7 +170,7 @@ def _stage13(p, q, f, v, a, m, e, h, w12, g12):
     return x, w
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _polynomial(p, q, f, v, a, m, e, w12, g12, w13, g13, h):
     w14 = q + h * (
         _X14_1 * f
@@ -225,7 +225,7 @@ def _polynomial(p, q, f, v, a, m, e, w12, g12, w13, g13, h):
     return (p, h * c[0], h * c[1], h * c[2], h * c[3], h * c[4], h * c[5], h * c[6])
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _axpy(c, r, w):
     # c + r w for 7-tuples: one stage's share of the seven coefficients.
     return (
@@ -234,7 +234,7 @@ def _axpy(c, r, w):
     )  # fmt: skip
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def dense_value(c, s):
     """The interpolant with coefficients c (vern7_dense) at s in [0, 1], by Horner's rule."""
     inner = c[4] + s * (c[5] + s * (c[6] + s * c[7]))

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from .jit import FLAGS
+from .jit import INLINE
 from .trig import sincos
 
 MODELS = ("point", "rod")
@@ -86,7 +86,7 @@ class Pendulum:
 SEED_PENDULUM = Pendulum()
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def accelerations(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
     """(th1'', th2'') in rad/s^2, two vectorizable sin/cos pairs per call."""
     s1, c1 = sincos(th1)

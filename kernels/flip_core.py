@@ -20,7 +20,7 @@ from numba import njit
 from .crossings import crossing
 from .dense_output import vern7_dense
 from .dynamics import accelerations
-from .jit import FLAGS
+from .jit import FLAGS, INLINE
 from .verner7 import vern7_factor, vern7_step
 
 LANES = 64
@@ -55,7 +55,7 @@ _OLD_OFFSETS = (OT, OH, O1, O2, OQ1, OQ2, OF1, OF2)  # the same at the last step
 _BATCH_FIELDS = (P1, P2, Q1, Q2, F1, F2, O1, O2, OQ1, OQ2, OT, OH, OF1, OF2)
 
 
-@njit(**FLAGS)
+@njit(**INLINE)
 def _near(p0, p1, q0, q1, h, angle):
     # True when the angle may reach `angle` during the step: it ends over, or it turns round
     # (omega changes sign) close enough to the top that the turning point could be over it.
@@ -228,7 +228,7 @@ def _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1, watch2, an
     return flipped
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _coefficients(poly, first, k):
     # The 8 coefficients of one interpolant of slot k, from row `first` of poly.
     return (

@@ -11,7 +11,7 @@ import math
 from numba import njit
 
 from .dynamics import accelerations
-from .jit import FLAGS
+from .jit import INLINE
 
 # Butcher tableau (Dormand & Prince 1980).
 A21 = 1 / 5
@@ -37,7 +37,7 @@ FAC_MIN = 0.2
 FAC_MAX = 5.0
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def scaled_error2(err, y0, y1, rtol, atol):
     """(err / (atol + rtol max(|y0|, |y1|)))^2: one component's share of the squared norm."""
     a0 = abs(y0)
@@ -47,7 +47,7 @@ def scaled_error2(err, y0, y1, rtol, atol):
     return e * e
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def dp5_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     """One DP5(4) step from (th1, th2, w1, w2) with accelerations (f1, f2) at the start (FSAL).
 
@@ -103,7 +103,7 @@ def dp5_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     return n1, n2, m1, m2, g1_7, g2_7, err2
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def step_factor(err2):
     """Factor for the next step size from the squared error norm (NaN -> shrink)."""
     fac = SAFETY / math.sqrt(math.sqrt(math.sqrt(err2)))

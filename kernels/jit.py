@@ -4,6 +4,13 @@
   (and keeps vectorization) without the flags that break inf/NaN semantics (full fastmath makes
   `x != x` and `x == inf` always false); numpy's error model (no ZeroDivisionError checks in the
   lane loop); numba's on-disk cache, so a worker process does not compile again.
+- Inlining is LLVM's, not numba's: every function is compiled once, whoever calls it, and the
+  pieces of a lane loop's body (`INLINE`: the step, the right-hand side, sincos) carry LLVM's
+  `alwaysinline`, so the loop still compiles to one SIMD body. numba's IR-level
+  `inline="always"` (kernel 2.2.0 had 23) copied and type-inferred every callee at every call
+  site again: the flip-time kernel took 208 CPU s to compile cold, now about 20 s, with the same
+  machine code speed and bit-identical results (docs/explanation/kernel-performance.md).
+  Functions outside the vector loops (`_locate`, the crossing search, `_load`) stay calls.
 - Hot entry points add `nogil=True` (dask threads may share a process); nothing uses
   `parallel=True`: dask supplies the parallelism, and numba's workqueue layer aborts when two
   threads enter a parallel region.
@@ -18,7 +25,10 @@ import numba
 from numba.core import codegen
 
 FASTMATH = {"contract"}
-FLAGS = {"fastmath": FASTMATH, "error_model": "numpy", "cache": True}
+FLAGS = {"fastmath": FASTMATH, "error_model": "numpy", "cache": True, "forceinline": False}
+# The pieces of a lane loop's body (a step, the right-hand side, sincos): numba compiles each once
+# and LLVM inlines it into the loop (LLVM's `alwaysinline`), which the loop needs to vectorize.
+INLINE = FLAGS | {"forceinline": True}
 
 
 def prefer_full_width() -> None:

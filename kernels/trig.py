@@ -10,7 +10,7 @@ the flip map relies on (tests/test_flips.py::test_mirror_symmetry_is_bit_exact).
 import numpy as np
 from numba import njit
 
-from .jit import FLAGS
+from .jit import INLINE
 
 _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00  # first 33 bits of pi/2
@@ -35,7 +35,7 @@ _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def sincos(x):
     """(sin x, cos x) for |x| < 2**20 rad, vectorizable."""
     n = (x * _INV_PIO2 + _ROUND) - _ROUND

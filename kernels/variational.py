@@ -49,13 +49,13 @@ from .integrators import (  # Dormand & Prince (1980), the tableau `simulate` st
     E7,
     scaled_error2,
 )
-from .jit import FLAGS
+from .jit import INLINE
 from .trig import sincos
 
 _C2, _C3, _C4, _C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def tangent_accelerations(th1, th2, w1, w2, d1, d2, e1, e2, big_a, big_b, big_c, big_p, big_q):
     """(th1'', th2'') in rad/s^2 and their derivatives along the tangent (d1, d2, e1, e2)."""
     s1, c1 = sincos(th1)
@@ -81,7 +81,7 @@ def tangent_accelerations(th1, th2, w1, w2, d1, d2, e1, e2, big_a, big_b, big_c,
     return acc1, acc2, (dnum1 - acc1 * ddet) * inv_det, (dnum2 - acc2 * ddet) * inv_det
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def growth_rate(d1, d2, e1, e2, f1, f2, tau2):
     """g = (delta' . delta) / |delta|^2 in 1/s, with delta' = (e1, e2, f1, f2)."""
     dot = d1 * e1 + d2 * e2 + tau2 * (e1 * f1 + e2 * f2)
@@ -89,7 +89,7 @@ def growth_rate(d1, d2, e1, e2, f1, f2, tau2):
     return dot / norm2
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _rates(t, x1, x2, v1, v2, y1, y2, z1, z2, u, tau2, ca, cb, cc, cp, cq):
     # The derivatives of (th, w, d, e, u, w_megno) at one stage (th' = v and d' = z are implied).
     g1, g2, k1, k2 = tangent_accelerations(x1, x2, v1, v2, y1, y2, z1, z2, ca, cb, cc, cp, cq)
@@ -98,7 +98,7 @@ def _rates(t, x1, x2, v1, v2, y1, y2, z1, z2, u, tau2, ca, cb, cc, cp, cq):
     return g1, g2, k1, k2, du, dw
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def variational_step(
     t, p1, p2, q1, q2, f1, f2, d1, d2, e1, e2, k1, k2, u, w, h, rtol, atol, tau2,
     ca, cb, cc, cp, cq,
@@ -207,7 +207,7 @@ def variational_step(
     return n1, n2, m1, m2, g1_7, g2_7, c1, c2, y1, y2, k1_7, k2_7, nu, nw, err2
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def hermite(s, p0, p1, q0, q1, a0, a1, h):
     """A coordinate at fraction s in [0, 1] of a step of h s: quintic Hermite from its value,
     rate and acceleration at both ends (error O(h^6), below the step's own)."""
@@ -222,7 +222,7 @@ def hermite(s, p0, p1, q0, q1, a0, a1, h):
     return p0 + s * (u0 + s * (0.5 * v0 + s * (c3 + s * (c4 + s * c5))))
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def top_level(theta, two_pi_rule):
     """Which passage band an angle lies in: changes by one at each pass over the flip angle.
 

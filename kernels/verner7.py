@@ -20,7 +20,7 @@ from numba import njit
 
 from .dynamics import accelerations
 from .integrators import scaled_error2
-from .jit import FLAGS
+from .jit import INLINE
 
 # The stage matrix: A{i}_{j} is a_ij (1-based; the nodes c_i are its row sums).
 _A2_1 = 0.5e-2
@@ -85,7 +85,7 @@ _FAC_MAX = 5.0
 EVALUATIONS = 10  # right-hand sides per step attempt
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def vern7_stages(p1, p2, q1, q2, f1, f2, h, ca, cb, cc, cp, cq):
     """Stages 3 to 10 of a step (stage 2 feeds only stage 3) as four 8-tuples: the rates v and
     accelerations g of each pendulum. Shared by the step and its interpolant
@@ -193,7 +193,7 @@ def vern7_stages(p1, p2, q1, q2, f1, f2, h, ca, cb, cc, cp, cq):
     )
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def vern7_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     """One Verner 7(6) step from (th1, th2, w1, w2) with accelerations (f1, f2) at the start.
 
@@ -266,7 +266,7 @@ def vern7_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
     return n1, n2, m1, m2, g1, g2, err2
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def vern7_factor(err2):
     """Factor for the next step size from the squared error norm (NaN -> shrink)."""
     fac = _SAFETY / math.sqrt(math.sqrt(math.sqrt(math.sqrt(err2))))

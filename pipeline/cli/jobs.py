@@ -22,6 +22,7 @@ from pipeline.compute import (
     tasks_on_scheduler,
     verify_job,
 )
+from pipeline.compute.warmup import job_kernels, warm_up
 from pipeline.config import Cluster, Job, load_job
 from pipeline.errors import Interrupted
 from pipeline.locations import location_name
@@ -60,6 +61,9 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     first and its damaged tiles are marked pending, so the run computes them again.
     """
     fresh = {job.store: check_store(job, kernels.KERNEL_VERSION) for job in jobs}
+    if cluster.scheduler is None and cluster.scheduler_file is None:
+        # This machine computes: compile cold kernels once, before the workers start.
+        warm_up(list(dict.fromkeys(k for job in jobs for k in job_kernels(job))), console.print)
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
         say_dashboard(client)

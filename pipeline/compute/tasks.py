@@ -1,7 +1,10 @@
 """The worker side: one task computes one tile (and its mirror) and writes it to the store.
 
-This module is what workers import (the LocalCluster preloads it by name, `PRELOAD`), so it
-pulls in the kernels and zarr and nothing for drawing or the terminal.
+This module is what workers import (the LocalCluster preloads it by name, `PRELOAD`; give it to
+`dask worker --preload` on other hosts), so it pulls in the kernels and zarr and nothing for
+drawing or the terminal. Before its kernels run, a task makes sure they are compiled once per
+machine (`warm_up`): on a host whose cache is cold, one worker compiles, the others wait on the
+lock and load the result.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy.typing as npt
 
+from pipeline.compute.warmup import job_kernels, warm_up
 from pipeline.config import Job
 from pipeline.errors import RunFailed
 from pipeline.metrics import SCRATCH, Metric, compute_metric, compute_order, job_metrics
@@ -62,6 +66,7 @@ def compute_tile(job: Job, tile: Tile, metrics: Sequence[Metric]) -> dict[str, n
 
 def compute_task(task: TileTask, job: Job) -> TaskStats:
     """Compute one tile's metrics and write them (and the mirror's) into the job's store."""
+    warm_up(job_kernels(job))  # outside the kernel's time: a compile is not the tile's work
     start = time.perf_counter()
     values = compute_tile(job, task.tile, job_metrics(job))
     kernel_s = time.perf_counter() - start

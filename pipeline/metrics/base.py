@@ -87,6 +87,9 @@ class Metric:
     metrics' arrays of the same tile names them in `uses`; it is computed after them and called
     as `compute(job, theta1, theta2, {name: values})`. A computed name starting with
     SCRATCH ("_") is for such later metrics only: never reshaped, stored or checked.
+    `kernels` names the compiled kernels `compute` calls (kernels.entry_points.KERNELS), so
+    that a run can compile them once per machine before its first tile
+    (pipeline/compute/warmup.py).
     """
 
     name: str
@@ -95,6 +98,7 @@ class Metric:
     skip: Callable[[Job, Cells, Cells], npt.NDArray[np.bool_]] | None = None
     check: Callable[[Job, Cells, Cells, Mapping[str, npt.NDArray]], list[str]] | None = None
     uses: tuple[str, ...] = ()
+    kernels: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         names = [spec.name for spec in self.arrays]

@@ -137,4 +137,5 @@ CERTAINTY = Metric(
     uses=("flip_time", LAST_STATES),
     skip=_skip,
     check=_check,
+    kernels=("flip_times",),
 )

@@ -98,6 +98,7 @@ LYAPUNOV = Metric(
     ),
     compute=_pick("lyapunov"),
     check=_check_present("lyapunov"),
+    kernels=("chaos_indicators",),
 )
 
 MEGNO = Metric(
@@ -113,6 +114,7 @@ MEGNO = Metric(
     ),
     compute=_pick("megno"),
     check=_check_present("megno"),
+    kernels=("chaos_indicators",),
 )
 
 FLIPS = Metric(
@@ -124,4 +126,5 @@ FLIPS = Metric(
     ),
     compute=_pick("flips"),
     check=_check_present("flips", minimum=0),
+    kernels=("chaos_indicators",),
 )

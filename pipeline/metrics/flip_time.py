@@ -152,4 +152,5 @@ FLIP_TIME = Metric(
     compute=_compute,
     skip=_island,
     check=_check,
+    kernels=("flip_times",),
 )

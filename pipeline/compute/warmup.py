@@ -1,0 +1,123 @@
+"""Compile a job's kernels once per machine, before its first tile, and say so in one line.
+
+numba keeps each compiled kernel in its on-disk cache (kernels/jit.py), per CPU and numba
+version, in the folder numba's rules give: NUMBA_CACHE_DIR if set, else `__pycache__` beside the
+sources, else (a read-only install) the user's cache folder. A cold cache costs each kernel's
+first compile; `warm_up` pays it once per machine: under a file lock in that folder the first
+process compiles while the others on the host wait, then find the kernels cached and load them.
+
+The driver calls it before a local cluster's workers start (pipeline/cli/jobs.py); every tile
+task calls it too (pipeline/compute/tasks.py), which is a look into the cache's index once per
+process when warm, and makes workers on other hosts compile once per host, under the same lock.
+numba is imported only here, inside the functions, so importing this module stays light.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+
+from pipeline.config import Job
+
+__all__ = ["COMPILE_SECONDS", "LOCK_NAME", "announcement", "cold_kernels", "job_kernels", "warm_up"]
+
+logger = logging.getLogger(__name__)
+
+LOCK_NAME = "dpfractal-compile.lock"
+
+# Rough CPU seconds of each kernel's cold compile (scripts/bench_kernel.py --compile, kernel
+# 2.2.0 on the project's 2-core AMD EPYC; docs/explanation/kernel-performance.md): only for
+# the announcement's "about", machines differ by 3x.
+COMPILE_SECONDS = {"flip_times": 15.0, "chaos_indicators": 10.0, "simulate": 3.0}
+
+_WHAT = {
+    "flip_times": "flip-time",
+    "chaos_indicators": "chaos-indicator",
+    "simulate": "trajectory",
+}
+
+
+def job_kernels(job: Job) -> tuple[str, ...]:
+    """The compiled kernels a job's tiles call (its metrics' `kernels`), each once, in order."""
+    from pipeline.metrics import job_metrics
+
+    names: list[str] = []
+    for metric in job_metrics(job):
+        names += [name for name in metric.kernels if name not in names]
+    return tuple(names)
+
+
+def cold_kernels(kernels: Sequence[str]) -> list[str]:
+    """Those of `kernels` neither in this process nor in numba's cache: a look, no compile."""
+    from kernels import entry_points
+
+    return [
+        name
+        for name in kernels
+        if not entry_points.is_compiled(name) and not entry_points.is_cached(name)
+    ]
+
+
+def announcement(kernels: Sequence[str]) -> str:
+    """The one line said before compiling `kernels`: what, once per machine and CPU, how long."""
+    from kernels import entry_points
+
+    what = " and ".join(_WHAT.get(name, name) for name in kernels)
+    noun = "kernel" if len(kernels) == 1 else "kernels"
+    seconds = sum(COMPILE_SECONDS.get(name, 10.0) for name in kernels)
+    return (
+        f"compiling the {what} {noun} for this CPU ({entry_points.cpu_name()}): once per "
+        f"machine and CPU, cached in {entry_points.cache_path(kernels[0])}; about "
+        f"{_rough(seconds)}"
+    )
+
+
+def warm_up(kernels: Sequence[str], say: Callable[[str], None] | None = None) -> list[str]:
+    """Make `kernels` ready in this process, compiling the cold ones once per machine.
+
+    Cold kernels are compiled under the machine's lock after one line to `say` (default: a
+    WARNING log line, which a remote worker's log shows); a process that had to wait finds them
+    cached and says nothing. Returns the kernels this process compiled.
+    """
+    cold = cold_kernels(kernels)
+    if not cold:
+        return []
+    from kernels import entry_points
+
+    with _machine_lock(os.path.join(entry_points.cache_path(cold[0]), LOCK_NAME)):
+        cold = cold_kernels(cold)  # another process may have compiled them while we waited
+        if cold:
+            (say or logger.warning)(announcement(cold))
+        start = time.perf_counter()
+        for name in cold:
+            entry_points.compile_kernel(name)
+    if cold:
+        logger.info("compiled %s in %.1f s", ", ".join(cold), time.perf_counter() - start)
+    return cold
+
+
+@contextlib.contextmanager
+def _machine_lock(path: str) -> Iterator[None]:
+    # An advisory lock on a file in the cache folder: the processes of one host sharing that
+    # cache take turns; the kernel frees it when a holder dies. No fcntl (Windows): no lock,
+    # and each process compiles as before.
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _rough(seconds: float) -> str:
+    if seconds < 90:
+        return f"{max(5, round(seconds / 5) * 5):.0f} s"
+    return f"{round(seconds / 60):.0f} min"

@@ -1,0 +1,95 @@
+"""pipeline/compute/warmup.py: kernels compile once per machine, announced in one line."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import tiny_config
+
+from pipeline.compute.warmup import announcement, job_kernels, warm_up
+from pipeline.config import load_job
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_job_needs_the_kernels_of_its_metrics_each_once(tmp_path: Path) -> None:
+    path = tmp_path / "job.yaml"
+    config = tiny_config(tmp_path / "job.zarr", metrics=["flip_time", "certainty", "megno"])
+    path.write_text(yaml.safe_dump(config))
+    assert job_kernels(load_job(path)) == ("flip_times", "chaos_indicators")
+    path.write_text(yaml.safe_dump(tiny_config(tmp_path / "job.zarr")))
+    assert job_kernels(load_job(path)) == ("flip_times",)
+
+
+def test_the_announcement_says_what_once_per_machine_and_cpu_and_how_long() -> None:
+    line = announcement(["flip_times", "chaos_indicators"])
+    assert line.startswith("compiling the flip-time and chaos-indicator kernels for this CPU (")
+    assert "once per machine and CPU" in line and re.search(r"about \d+ (s|min)$", line)
+    assert "\n" not in line
+
+
+def test_a_warm_kernel_is_neither_compiled_again_nor_announced() -> None:
+    warm_up(["simulate"])  # this process: compiled or loaded now at the latest
+    said: list[str] = []
+    assert warm_up(["simulate"], said.append) == [] and said == []
+
+
+def test_worker_processes_on_one_machine_compile_a_cold_kernel_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Real LocalCluster worker processes with an empty cache, all warming up at once: one
+    # compiles (and says so), the others wait on the machine's lock and find it cached.
+    from distributed import Client, LocalCluster
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+
+    def warm() -> tuple[list[str], list[str]]:
+        from pipeline.compute.warmup import warm_up
+
+        said: list[str] = []
+        return warm_up(["simulate"], said.append), said
+
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        answers = list(client.run(warm).values())
+    assert sorted(compiled for compiled, _ in answers) == [[], ["simulate"]]
+    assert sorted(len(said) for _, said in answers) == [0, 1]
+
+
+def test_a_cold_first_run_with_two_workers_compiles_once_and_says_so_once(
+    tmp_path: Path,
+) -> None:
+    # The whole command, cold: numba's cache log (NUMBA_DEBUG_CACHE) counts every compiled
+    # kernel saved, in the driver and in both worker processes (their output is the driver's).
+    path = tmp_path / "job.yaml"
+    config = tiny_config(tmp_path / "job.zarr", cluster={"workers": 2})
+    path.write_text(yaml.safe_dump(config))
+    env = {
+        **os.environ,
+        "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+        "NUMBA_DEBUG_CACHE": "1",
+        "PYTHONPATH": str(ROOT),
+    }
+    command = [str(Path(sys.executable).with_name("dpfractal")), "run", str(path)]
+
+    def run() -> str:
+        done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, done.stderr
+        return done.stdout
+
+    cold = run()
+    assert len(re.findall(r"compiling the flip-time kernel", cold)) == 1, cold
+    assert len(re.findall(r"data saved to .*flip_core\.flip_times_core", cold)) == 1, cold
+    (tmp_path / "job.zarr").rename(tmp_path / "first.zarr")
+    warm = run()
+    assert "compiling" not in warm and "data saved to" not in warm, warm
