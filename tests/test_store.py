@@ -92,6 +92,26 @@ def test_a_tile_is_done_when_its_status_chunk_is_written(job) -> None:
     assert done_tiles(job.store, plan) == sorted([tile, mirror])
 
 
+def test_a_tile_whose_data_write_fails_gets_no_done_marker(job) -> None:
+    # The data arrays are written together, the marker only once all of them are in place: a
+    # file where one array's chunk folder belongs makes that write fail, and the tile stays
+    # pending although the other data arrays got theirs.
+    create_store(job, "k-1")
+    plan = plan_tiles(job.grid)
+    tile = plan[0]
+    horizon_chunks = job.store / "horizon" / "c"
+    horizon_chunks.write_text("not a folder")
+    with pytest.raises(OSError):
+        _write(job, tile, np.zeros((8, 8)), np.ones((8, 8), np.uint8))
+    assert done_tiles(job.store, plan) == []
+    assert not (job.store / "status" / "c").exists()
+    group = zarr.open_group(job.store, mode="r")
+    assert (group["flip_time"][tile.rows, tile.cols] == 0).all()  # written beside the failure
+    horizon_chunks.unlink()
+    _write(job, tile, np.zeros((8, 8)), np.ones((8, 8), np.uint8))  # a rerun finishes it
+    assert done_tiles(job.store, plan) == [tile]
+
+
 def test_done_tiles_come_from_one_listing_and_damage_is_for_verify(job) -> None:
     # A status chunk damaged after it was written still lists as done (nothing is read per
     # tile, so status and planning stay fast on 30,000 tiles); verify reads it and says so.

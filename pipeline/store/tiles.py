@@ -23,20 +23,46 @@ def write_tile(
     arrays: Sequence[ArraySpec],
     mirror: Tile | None = None,
 ) -> None:
-    """Write one tile (and its point mirror, values flipped on both axes), array by array.
+    """Write one tile (and its point mirror, values flipped on both axes): data, then marker.
 
-    `values` holds each array of `arrays` in the tile's shape; they are written in that order,
-    the done marker last. zarr's local store writes each chunk to a temporary file and renames
-    it, so a killed writer leaves a chunk either old or new; writing the marker last means a
-    tile whose marker is all non-zero has every other array in place.
+    `values` holds each array of `arrays` in the tile's shape. Every array but the done marker
+    is written at once (their chunks are independent: one zarr event-loop round, IO and
+    compression overlapping), and the marker only after all of them. zarr's local store writes
+    each chunk to a temporary file and renames it, so a killed writer leaves a chunk either old
+    or new; writing the marker last means a tile whose marker is all non-zero has every other
+    array in place (tests/test_store_recovery.py, tests/test_store.py).
     """
+    from zarr.core.sync import sync
+
     root = open_store(location).zarr_root()
-    for spec in arrays:
-        array = zarr.open_array(root, path=spec.name, mode="r+")
+    data = [spec for spec in arrays if spec.name != DONE_ARRAY]
+    marker = [spec for spec in arrays if spec.name == DONE_ARRAY]
+    sync(_write_arrays(root, data, tile, values, mirror))
+    sync(_write_arrays(root, marker, tile, values, mirror))
+
+
+async def _write_arrays(
+    root: object,
+    specs: Sequence[ArraySpec],
+    tile: Tile,
+    values: Mapping[str, npt.NDArray],
+    mirror: Tile | None,
+) -> None:
+    # Open every array, then write every chunk, each step concurrently.
+    import asyncio
+
+    from zarr.api.asynchronous import open_array
+
+    opened = await asyncio.gather(
+        *(open_array(store=root, path=spec.name, mode="r+") for spec in specs)
+    )
+    writes = []
+    for spec, array in zip(specs, opened, strict=True):
         data = np.asarray(values[spec.name], dtype=spec.dtype)
-        array[tile.rows, tile.cols] = data
+        writes.append(array.setitem((tile.rows, tile.cols), data))
         if mirror is not None:
-            array[mirror.rows, mirror.cols] = mirror_values(data, spec)
+            writes.append(array.setitem((mirror.rows, mirror.cols), mirror_values(data, spec)))
+    await asyncio.gather(*writes)
 
 
 def mirror_values(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
