@@ -22,7 +22,8 @@ def test_a_job_needs_the_kernels_of_its_metrics_each_once(tmp_path: Path) -> Non
     path = tmp_path / "job.yaml"
     config = tiny_config(tmp_path / "job.zarr", metrics=["flip_time", "certainty", "megno"])
     path.write_text(yaml.safe_dump(config))
-    assert job_kernels(load_job(path)) == ("flip_times", "chaos_indicators")
+    needed = job_kernels(load_job(path))
+    assert sorted(needed) == ["chaos_indicators", "flip_times"]  # certainty: flip_times again
     path.write_text(yaml.safe_dump(tiny_config(tmp_path / "job.zarr")))
     assert job_kernels(load_job(path)) == ("flip_times",)
 

@@ -1,14 +1,14 @@
 """The chaos-indicator metrics: Lyapunov exponent, MEGNO and the number of flips per cell.
 
 All three come from one variational integration (`kernels.chaos_indicators`) over the whole
-horizon, island cells included: a tile asking for two or three of them integrates once (the
-last few results are kept, keyed by the job's result hash and the cells' angles).
+horizon, island cells included. `CHAOS_INTEGRATION` does it once per tile and stores nothing:
+it hands the three indicators on as scratch values (`SCRATCH_VALUES`), and each metric the job
+asks for picks its own from them (`Metric.uses`); `job_metrics` adds it to a job with any of
+them (tests/test_chaos_pipeline.py::test_one_integration_serves_all_three_metrics_of_a_tile).
 """
 
 from __future__ import annotations
 
-import hashlib
-import threading
 from collections.abc import Mapping
 
 import numpy as np
@@ -16,9 +16,17 @@ import numpy.typing as npt
 
 import kernels
 from pipeline.config import Job
-from pipeline.metrics.base import ArraySpec, Cells, Metric
+from pipeline.metrics.base import SCRATCH, ArraySpec, Cells, Metric
 
-__all__ = ["FLIPS", "LYAPUNOV", "MEGNO", "REGULAR_MEGNO", "chaos_values"]
+__all__ = [
+    "CHAOS_INTEGRATION",
+    "FLIPS",
+    "LYAPUNOV",
+    "MEGNO",
+    "REGULAR_MEGNO",
+    "SCRATCH_VALUES",
+    "chaos_values",
+]
 
 # <Y> below this: regular (quasi-periodic) over the horizon; above: chaotic. Quasi-periodic
 # orbits tend to 2 (0 for isochronous ones), chaotic ones grow about lambda t / 2. Over 200 s
@@ -26,24 +34,13 @@ __all__ = ["FLIPS", "LYAPUNOV", "MEGNO", "REGULAR_MEGNO", "chaos_values"]
 # same threshold calls 0.02 % of the 200-s-regular starts chaotic.
 REGULAR_MEGNO = 2.5
 
-_CACHE: dict[tuple[str, bytes], dict[str, npt.NDArray]] = {}
-_LOCK = threading.Lock()
-_CACHE_TILES = 8
-
-
-def _key(job: Job, theta1: Cells, theta2: Cells) -> tuple[str, bytes]:
-    digest = hashlib.sha256(np.ascontiguousarray(theta1).tobytes())
-    digest.update(np.ascontiguousarray(theta2).tobytes())
-    return job.result_hash(), digest.digest()
+_INDICATORS = ("lyapunov", "megno", "flips")
+# The scratch names the integration hands on, one per indicator.
+SCRATCH_VALUES = tuple(SCRATCH + name for name in _INDICATORS)
 
 
 def chaos_values(job: Job, theta1: Cells, theta2: Cells) -> dict[str, npt.NDArray]:
-    """lyapunov (1/s), megno and flips of flat cell centres (rad), integrated once per tile."""
-    key = _key(job, theta1, theta2)
-    with _LOCK:
-        cached = _CACHE.get(key)
-    if cached is not None:
-        return cached
+    """lyapunov (1/s), megno and flips of flat cell centres (rad): one integration."""
     lyapunov, megno, flips = kernels.chaos_indicators(
         theta1, theta2, **job.chaos.kernel_kwargs(job.physics.pendulum(), job.flip)
     )
@@ -54,20 +51,28 @@ def chaos_values(job: Job, theta1: Cells, theta2: Cells) -> dict[str, npt.NDArra
                 f"the chaos kernel returned a non-finite {name} for {int(bad.sum())} of "
                 f"{bad.size} cells (NaN means 'not computed' in the store)"
             )
-    values = {"lyapunov": lyapunov, "megno": megno, "flips": flips}
-    with _LOCK:
-        # A few tiles' worth: one per worker thread in flight; the oldest goes first.
-        while len(_CACHE) >= _CACHE_TILES:
-            del _CACHE[next(iter(_CACHE))]
-        _CACHE[key] = values
-    return values
+    return {"lyapunov": lyapunov, "megno": megno, "flips": flips}
+
+
+def _integrate(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray]:
+    return {SCRATCH + name: values for name, values in chaos_values(job, theta1, theta2).items()}
 
 
 def _pick(name: str):
-    def compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray]:
-        return {name: chaos_values(job, theta1, theta2)[name]}
+    def compute(
+        job: Job, theta1: Cells, theta2: Cells, given: Mapping[str, npt.NDArray]
+    ) -> Mapping[str, npt.NDArray]:
+        return {name: given[SCRATCH + name]}
 
     return compute
+
+
+CHAOS_INTEGRATION = Metric(
+    name=SCRATCH + "chaos_integration",
+    arrays=(),
+    compute=_integrate,
+    kernels=("chaos_indicators",),
+)
 
 
 def _check_present(name: str, minimum: float | None = None):
@@ -97,8 +102,8 @@ LYAPUNOV = Metric(
         ),
     ),
     compute=_pick("lyapunov"),
+    uses=(SCRATCH + "lyapunov",),
     check=_check_present("lyapunov"),
-    kernels=("chaos_indicators",),
 )
 
 MEGNO = Metric(
@@ -113,8 +118,8 @@ MEGNO = Metric(
         ),
     ),
     compute=_pick("megno"),
+    uses=(SCRATCH + "megno",),
     check=_check_present("megno"),
-    kernels=("chaos_indicators",),
 )
 
 FLIPS = Metric(
@@ -125,6 +130,6 @@ FLIPS = Metric(
         ),
     ),
     compute=_pick("flips"),
+    uses=(SCRATCH + "flips",),
     check=_check_present("flips", minimum=0),
-    kernels=("chaos_indicators",),
 )

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pipeline.config import Job
 from pipeline.metrics.base import Metric
 from pipeline.metrics.certainty import CERTAINTY
-from pipeline.metrics.chaos import FLIPS, LYAPUNOV, MEGNO
+from pipeline.metrics.chaos import CHAOS_INTEGRATION, FLIPS, LYAPUNOV, MEGNO, SCRATCH_VALUES
 from pipeline.metrics.flip_time import FLIP_TIME
 
 __all__ = ["job_metrics"]
@@ -21,5 +21,12 @@ _BY_NAME: dict[str, Metric] = {
 
 
 def job_metrics(job: Job) -> tuple[Metric, ...]:
-    """The metrics of a job's store, in the job's order (`write_order` puts status last)."""
-    return tuple(_BY_NAME[name] for name in job.metrics)
+    """The metrics of a job's store, in the job's order (`write_order` puts status last).
+
+    A job with any chaos indicator also gets the one integration they share, first; it stores
+    nothing (no arrays), so the store's layout is the job's metrics' alone.
+    """
+    named = tuple(_BY_NAME[name] for name in job.metrics)
+    if any(set(metric.uses) & set(SCRATCH_VALUES) for metric in named):
+        return (CHAOS_INTEGRATION, *named)
+    return named
