@@ -87,8 +87,14 @@ SEED_PENDULUM = Pendulum()
 
 
 @njit(**INLINE)
-def accelerations(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
-    """(th1'', th2'') in rad/s^2, two vectorizable sin/cos pairs per call."""
+def equation_terms(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
+    """The equations of motion at one state, with the pieces their derivatives reuse.
+
+    Returns (s1, c1, s2, c2, sd, cd, bc, rhs1, rhs2, inv_det, acc1, acc2): sin/cos of both
+    angles and of their difference d, B cos d, both right-hand sides, 1 / det and the two
+    accelerations (rad/s^2). `accelerations` returns the last two, the tangent
+    (variational.tangent_accelerations) differentiates the rest: one body for both.
+    """
     s1, c1 = sincos(th1)
     s2, c2 = sincos(th2)
     sd = s1 * c2 - c1 * s2  # sin(th1 - th2)
@@ -97,7 +103,16 @@ def accelerations(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
     rhs1 = -big_b * sd * w2 * w2 - big_p * s1
     rhs2 = big_b * sd * w1 * w1 - big_q * s2
     inv_det = 1.0 / (big_a * big_c - bc * bc)
-    return (big_c * rhs1 - bc * rhs2) * inv_det, (big_a * rhs2 - bc * rhs1) * inv_det
+    acc1 = (big_c * rhs1 - bc * rhs2) * inv_det
+    acc2 = (big_a * rhs2 - bc * rhs1) * inv_det
+    return s1, c1, s2, c2, sd, cd, bc, rhs1, rhs2, inv_det, acc1, acc2
+
+
+@njit(**INLINE)
+def accelerations(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
+    """(th1'', th2'') in rad/s^2, two vectorizable sin/cos pairs per call."""
+    terms = equation_terms(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q)
+    return terms[10], terms[11]
 
 
 def energy(

@@ -4,7 +4,8 @@ A tangent vector delta = (d1, d2, e1, e2) (angle and rate perturbations, rad and
 with the exact Jacobian of the equations of motion: d' = e, e' = J_theta d + J_omega e. The
 Jacobian is never formed: `tangent_accelerations` differentiates the acceleration formula of
 `dynamics.accelerations` along delta (derived in the comments below; tests/test_chaos.py checks
-it against central finite differences and complex-step derivatives).
+it against central finite differences and complex-step derivatives), on the pieces of the same
+body (`dynamics.equation_terms`), so the two cannot drift apart.
 
 Tangent norms and dot products weigh the rates by tau^2 (tau = `Pendulum.time_scale`), so the
 four components share one unit (rad): |delta|^2 = d1^2 + d2^2 + tau^2 (e1^2 + e2^2).
@@ -20,6 +21,7 @@ import math
 
 from numba import njit
 
+from .dynamics import equation_terms
 from .integrators import (  # Dormand & Prince (1980), the tableau `simulate` steps with
     A21,
     A31,
@@ -50,7 +52,6 @@ from .integrators import (  # Dormand & Prince (1980), the tableau `simulate` st
     scaled_error2,
 )
 from .jit import INLINE
-from .trig import sincos
 
 _C2, _C3, _C4, _C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 
@@ -58,16 +59,9 @@ _C2, _C3, _C4, _C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 @njit(**INLINE)
 def tangent_accelerations(th1, th2, w1, w2, d1, d2, e1, e2, big_a, big_b, big_c, big_p, big_q):
     """(th1'', th2'') in rad/s^2 and their derivatives along the tangent (d1, d2, e1, e2)."""
-    s1, c1 = sincos(th1)
-    s2, c2 = sincos(th2)
-    sd = s1 * c2 - c1 * s2  # sin(th1 - th2)
-    cd = c1 * c2 + s1 * s2  # cos(th1 - th2)
-    bc = big_b * cd
-    rhs1 = -big_b * sd * w2 * w2 - big_p * s1
-    rhs2 = big_b * sd * w1 * w1 - big_q * s2
-    inv_det = 1.0 / (big_a * big_c - bc * bc)
-    acc1 = (big_c * rhs1 - bc * rhs2) * inv_det
-    acc2 = (big_a * rhs2 - bc * rhs1) * inv_det
+    s1, c1, s2, c2, sd, cd, bc, rhs1, rhs2, inv_det, acc1, acc2 = equation_terms(
+        th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q
+    )
     # Along delta, with dD = d1 - d2: d(sin D) = cos D dD, d(B cos D) = -B sin D dD,
     # d(det) = -2 B cos D d(B cos D); rhs and numerators by the product rule; then
     # d(acc) = (d(num) - acc d(det)) / det.
