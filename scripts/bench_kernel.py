@@ -1,52 +1,52 @@
-"""Kernel throughput on the seed grid: the new kernel against the old one, in the same run.
+"""Kernel compile time and throughput: this tree's kernels against a baseline revision's, one run.
 
-The points are a mirror-symmetric sub-grid of the seed map (point masses, t_max = 25 s,
-3162 x 3162 cell centres over [-pi, pi]^2, every `stride`-th cell), island included, so the mix
-of cheap and expensive points is the full map's. For each flip rule (second, first, either):
+The baseline is a git revision (default 8003618, kernel 2.2.0) unpacked with
+`git archive REV kernels` into a temporary folder and put first on PYTHONPATH of its child
+processes; this tree's kernels run in the same way, one after the other, so both meet the same
+machine. Every figure is CPU time of a single-threaded process (other load on a shared machine
+disturbs it less than wall time; wall time is shown beside the compile times).
 
-- points/s per core of the new kernel (`kernels.flip_times`, Verner 7(6), its default
-  tolerance) and of the old one (kernel 2.0.0's DP5(4) lanes, scripts/dp5_lanes.py, at its
-  default tolerance) on the same integrated cells (outside the island, one of each mirror pair);
-- per integrated cell: accepted and rejected steps and RHS evaluations (from a second, counting
-  run: the step counter is off in the timed runs), and RHS evaluations per second per core;
-- the achieved floating-point rate as a fraction of this core's peak (see `peak_flops`);
-- agreement of the two kernels (same verdict, flip time within 0.01 s).
+- Compile: each public kernel (`flip_times` with its dense output and crossing search,
+  `chaos_indicators`, `simulate`; the certainty metric runs `flip_times` again) called first in a
+  fresh process with an empty NUMBA_CACHE_DIR (cold: numba compiles), then in a second fresh
+  process with that cache (warm: numba loads).
+- Lanes, warm: per flip rule (second, first, either) on a mirror-symmetric sub-grid of the seed
+  map (point masses, t_max = 25 s, 3162^2 cell centres over [-pi, pi]^2, every `stride`-th
+  cell, island included) the lane core on the integrated cells (outside the island, one of each
+  mirror pair) at the kernel's default tolerance: points/s per core of the sub-grid, accepted
+  and rejected steps and RHS evaluations per integrated cell (from a second, counting run),
+  RHS evaluations/s and the floating-point rate as a fraction of the core's peak
+  (`peak_flops`); `either` for rods with g = l = 1 over 100 s (the issue's hard case), through
+  `flip_times`; the chaos indicators per cell (`chaos_indicators`, every `--chaos-stride`-th
+  cell). Several fresh processes per side (`--processes`); the table shows medians.
 
-For the seed rule it also times the plain per-point loops and scipy, as before. Times are CPU
-seconds of a single-threaded process, which other load on a shared machine disturbs less than
-wall time; the lane comparison runs in several fresh processes (`--processes`) and shows medians,
-since one process alone can land 15 % off. Compare the ratios, not the absolute figures.
-
-    python scripts/bench_kernel.py [--stride 17] [--repeat 5] [--processes 3] [--scipy 100]
-        [--loop-points 4000]
+    python scripts/bench_kernel.py [--baseline 8003618] [--stride 17] [--repeat 3]
+        [--processes 3] [--chaos-stride 4]
 """
 
 import argparse
+import hashlib
 import json
 import math
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from dp5_lanes import dp5_flip_times_core  # noqa: E402
-from naive import loop_flip_times, rk4_flip_times, scipy_flip  # noqa: E402
-from rk_lanes import exact  # noqa: E402
-
-import kernels  # noqa: E402
-from kernels.flip_core import flip_times_core  # noqa: E402
-from kernels.starts import mirror_unique  # noqa: E402
-from kernels.verner7 import EVALUATIONS  # noqa: E402
+import kernels  # noqa: E402  (the child's own: the baseline's or this tree's, by PYTHONPATH)
 
 PHYSICS = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
+ROD = kernels.Pendulum(model="rod", g=1.0, length=1.0, mass=1.0)
 N = 3162
-OLD_TOLERANCE = {"second": 5e-10, "first": 2e-11, "either": 2e-11}  # kernel 2.0.0's defaults
 RULES = ("second", "first", "either")
+COMPILED = ("flip_times", "chaos_indicators", "simulate")
 
 # Floating-point operations of one RHS evaluation (dynamics.accelerations), counted on its
 # source with an FMA as 2 and a division or square root as 1: each trig.sincos 43 (reduction
@@ -55,14 +55,16 @@ RULES = ("second", "first", "either")
 RHS_FLOPS = 115
 
 
-def step_flops(name: str, watched: int) -> int:
-    """Floating-point operations of one step attempt besides its RHS evaluations.
+def step_flops(watched: int) -> int:
+    """Floating-point operations of one Verner 7(6) step attempt besides its RHS evaluations.
 
     Each stage value and the new state: a weighted sum of k terms and the update, 2k + 1 per
     component (4 components); the error: 2k per component; the scaled norm 16 + 4; controller
     and step bookkeeping 8; the near-the-top test 4 per watched pendulum.
     """
-    t = exact(name)
+    from rk_lanes import exact
+
+    t = exact("vern7")
     rows = [sum(1 for j in range(1, i) if t["a"].get((i, j), 0)) for i in range(2, t["stages"])]
     if not t["fsal"]:
         rows.append(sum(1 for j in range(1, t["stages"]) if t["a"].get((t["stages"], j), 0)))
@@ -78,15 +80,15 @@ def peak_flops() -> tuple[float, str]:
     is /proc/cpuinfo's "cpu MHz" (a VM's nominal clock; turbo would raise it, the AVX-512
     licence lower it). The width: 8 doubles where the CPU has avx512f (the kernels compile with
     512-bit vectors there, kernels/jit.py), else 4 with avx2. FMA units cannot be read from
-    /proc/cpuinfo: 2 is right for the server cores that have AMX and AVX512-FP16 (Sapphire
-    Rapids and later: 512-bit FMA on ports 0 and 5), which the flags of this project's machine
-    show (its reported model number is the hypervisor's); 1 would be right for client cores.
+    /proc/cpuinfo: 2 for AMD's Zen cores (two 256-bit FMA pipes) and for the server cores that
+    have AMX and AVX512-FP16 (Sapphire Rapids and later), else 1.
     """
     info = Path("/proc/cpuinfo").read_text()
     mhz = float(next(line.split(":")[1] for line in info.splitlines() if "cpu MHz" in line))
     flags = next(line for line in info.splitlines() if line.startswith("flags")).split()
+    vendor = next(line for line in info.splitlines() if line.startswith("vendor_id"))
     width = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
-    units = 2 if {"amx_tile", "avx512_fp16"} <= set(flags) else 1
+    units = 2 if {"amx_tile", "avx512_fp16"} <= set(flags) or "AuthenticAMD" in vendor else 1
     peak = units * width * 2 * mhz * 1e6
     how = f"{units} FMA units x {width} doubles x 2 x {mhz:.0f} MHz = {peak / 1e9:.1f} GFLOP/s"
     return peak, how
@@ -110,162 +112,175 @@ def timed(fn, *args, **kw):
     return out, time.process_time() - t0
 
 
-def lanes(core, a, b, rule, tol, count):
-    """(flip times, CPU s, per-cell [accepted, rejected]) of one lane core on cells a, b."""
+# --- in a child process: the kernels on PYTHONPATH ------------------------------------------
+
+
+def child_compile() -> dict:
+    """CPU and wall seconds of each kernel's first call in this process (tiny inputs)."""
+    a, b = np.array([2.0, 1.0, -2.5]), np.array([2.5, -1.0, 2.9])
+    calls = {
+        "flip_times": lambda: kernels.flip_times(a, b, t_max=2.0, with_states=True),
+        "chaos_indicators": lambda: kernels.chaos_indicators(a, b, t_max=1.0),
+        "simulate": lambda: kernels.simulate(a, b, np.array([0.5, 1.0])),
+    }
+    found = {}
+    for name in COMPILED:
+        wall, cpu = time.perf_counter(), time.process_time()
+        calls[name]()
+        found[name] = {"cpu": time.process_time() - cpu, "wall": time.perf_counter() - wall}
+    return found
+
+
+def lanes(a, b, rule, count):
+    """(flip times, CPU s, per-cell [accepted, rejected]) of the lane core on cells a, b."""
+    from kernels.flip_core import flip_times_core
+
     tau = PHYSICS.time_scale()
+    tol = kernels.default_tolerance(rule)
     out = np.empty(a.size)
     states = np.empty((a.size, len(kernels.STATE_FIELDS)))
     no_start = np.empty((0, len(kernels.STATE_FIELDS)))
     steps = np.zeros((a.size if count else 0, 2), dtype=np.int64)
     w1, w2 = rule in ("first", "either"), rule in ("second", "either")
     args = (out, states, no_start, PHYSICS.coefficients(), 25.0, w1, w2, math.pi, tol, tol)
-    _, sec = timed(core, a, b, *args, 1e-2 * tau, 0.25 * tau, steps)
+    _, sec = timed(flip_times_core, a, b, *args, 1e-2 * tau, 0.25 * tau, steps)
     return out, sec, steps.sum(axis=0) / max(a.size, 1)
 
 
-KINDS = (
-    ("old DP5(4)", dp5_flip_times_core, "dp5", 6),
-    ("new Verner 7(6)", flip_times_core, "vern7", EVALUATIONS),
-)
+def child_lanes(stride: int, repeat: int, chaos_stride: int) -> dict:
+    """Per flip rule: the fastest of `repeat` runs (CPU s) and step counts; rods; chaos."""
+    from kernels.starts import mirror_unique
 
-
-def measure_rules(a: np.ndarray, b: np.ndarray, repeat: int) -> dict:
-    """Per flip rule and kernel: the fastest of `repeat` runs (CPU s), step counts, agreement.
-
-    Old and new alternate `repeat` times and each keeps its fastest run: on a shared machine a
-    single run can be slowed by half by a neighbour's burst.
-    """
+    a, b = seed_subgrid(stride)
     found = {}
     for rule in RULES:
         todo = ~kernels.never_flips(a, b, PHYSICS, pendulum=rule)
         ua, ub, _ = mirror_unique(a[todo], b[todo])
-        got = {}
-        tols = {name: OLD_TOLERANCE[rule] if name == "dp5" else kernels.default_tolerance(rule)
-                for _, _, name, _ in KINDS}  # fmt: skip
-        best = dict.fromkeys(tols, math.inf)
-        for core, name in ((k[1], k[2]) for k in KINDS):
-            lanes(core, ua[:8], ub[:8], rule, tols[name], True)  # compile outside the timing
-        for _ in range(repeat):
-            for core, name in ((k[1], k[2]) for k in KINDS):
-                got[name], sec, _ = lanes(core, ua, ub, rule, tols[name], False)
-                best[name] = min(best[name], sec)
-        row = {"cells": int(a.size), "integrated": int(ua.size)}
-        for _, core, name, _ in KINDS:
-            counted, _, (acc, rej) = lanes(core, ua, ub, rule, tols[name], True)
-            assert np.array_equal(counted, got[name], equal_nan=True), "counting changed a result"
-            row[name] = dict(tol=tols[name], sec=best[name], acc=float(acc), rej=float(rej))
-        old, new = got["dp5"], got["vern7"]
-        same = np.isinf(old) == np.isinf(new)
-        close = np.isinf(old) | (np.abs(old - np.where(np.isinf(new), 0, new)) < 0.01)
-        row["agree"] = float(np.mean(same & close))
-        found[rule] = row
-    _, t_full = timed(kernels.flip_times, a, b, PHYSICS, t_max=25.0, pendulum="second")
-    found["flip_times"] = a.size / t_full
+        lanes(ua[:8], ub[:8], rule, True)  # compiled already; loads outside the timing
+        best = min(lanes(ua, ub, rule, False)[1] for _ in range(repeat))
+        got, _, (acc, rej) = lanes(ua, ub, rule, True)
+        found[rule] = dict(cells=int(a.size), integrated=int(ua.size), sec=best,
+                           acc=float(acc), rej=float(rej),
+                           digest=hashlib.sha256(got.tobytes()).hexdigest())  # fmt: skip
+    rods = dict(t_max=100.0, pendulum="either")
+    kernels.flip_times(a[:8], b[:8], ROD, **rods)
+    pick = slice(0, a.size, 4)
+    _, sec = timed(kernels.flip_times, a[pick], b[pick], ROD, **rods)
+    found["rod_either_100"] = a[pick].size / sec
+    kernels.chaos_indicators(a[:8], b[:8], PHYSICS, t_max=1.0)
+    pick = slice(0, a.size, chaos_stride)
+    _, sec = timed(kernels.chaos_indicators, a[pick], b[pick], PHYSICS, t_max=25.0)
+    found["chaos"] = a[pick].size / sec
     return found
 
 
-def print_rules(runs: list[dict]) -> None:
-    """The table: each figure the median over the processes, the ratio's range beside it."""
+# --- in the parent: both sides, the tables --------------------------------------------------
+
+
+def run_child(path: Path, cache: Path, *args: str) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(path), "NUMBA_CACHE_DIR": str(cache)}
+    command = [sys.executable, __file__, "--child", *args]
+    done = subprocess.run(command, env=env, capture_output=True, text=True, check=True, cwd=path)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def compile_table(cold: dict, warm: dict) -> None:
+    print("\ncompile, first call in a fresh process (CPU s; wall s in brackets)")
+    print(f"{'kernel':18s} {'side':9s} {'cold':>17s} {'warm (cache)':>15s} {'cold ratio':>10s}")
+    totals = {side: [0.0, 0.0] for side in cold}
+    for name in COMPILED:
+        for side in cold:
+            c, w = cold[side][name], warm[side][name]
+            totals[side][0] += c["cpu"]
+            totals[side][1] += w["cpu"]
+            ratio = cold["baseline"][name]["cpu"] / c["cpu"]
+            print(f"{name:18s} {side:9s} {c['cpu']:7.1f} ({c['wall']:6.1f}) "
+                  f"{w['cpu']:6.2f} ({w['wall']:5.2f}) {ratio:9.1f}x")  # fmt: skip
+    for side, (c, w) in totals.items():
+        ratio = totals["baseline"][0] / c
+        print(f"{'all kernels':18s} {side:9s} {c:7.1f}          {w:6.2f}         {ratio:9.1f}x")
+
+
+def lanes_table(runs: dict) -> None:
     peak, how = peak_flops()
-    print(f"peak of one core: {how}; medians of {len(runs)} process(es)")
-    print(f"{'rule':7s} {'kernel':16s} {'tol':>6s} {'points/s':>9s} {'ratio':>6s} "
-          f"{'range':>11s} {'acc':>6s} {'rej':>5s} {'RHS/cell':>8s} {'MRHS/s':>7s} "
-          f"{'GFLOP/s':>7s} {'of peak':>7s}")  # fmt: skip
+    print(f"\nlanes, warm (peak of one core: {how}; medians of {len(runs['new'])} processes)")
+    print(f"{'rule':7s} {'side':9s} {'points/s':>9s} {'ratio':>6s} {'acc':>6s} {'rej':>5s} "
+          f"{'RHS/cell':>8s} {'MRHS/s':>7s} {'GFLOP/s':>7s} {'of peak':>7s}")  # fmt: skip
+    evaluations = 10  # Verner 7(6): right-hand sides per step attempt (verner7.EVALUATIONS)
     for rule in RULES:
-        rows = [run[rule] for run in runs]
-        cells, integrated = rows[0]["cells"], rows[0]["integrated"]
-        ratios = [row["dp5"]["sec"] / row["vern7"]["sec"] for row in rows]
-        for label, _, name, evals in KINDS:
-            sec = float(np.median([row[name]["sec"] for row in rows]))
-            acc, rej, tol = (rows[0][name][k] for k in ("acc", "rej", "tol"))
-            rhs = (acc + rej) * evals
-            flops = rhs * RHS_FLOPS + (acc + rej) * step_flops(name, 1 + (rule == "either"))
-            gflops = flops * integrated / sec / 1e9
-            ratio, spread = 1.0, ""
-            if name == "vern7":
-                ratio = float(np.median(ratios))
-                spread = f"{min(ratios):.2f}-{max(ratios):.2f}x"
-            print(f"{rule:7s} {label:16s} {tol:6.0e} {cells / sec:9.0f} {ratio:5.2f}x "
-                  f"{spread:>11s} {acc:6.0f} {rej:5.0f} {rhs:8.0f} "
-                  f"{rhs * integrated / sec / 1e6:7.1f} {gflops:7.1f} "
+        base = float(np.median([run[rule]["sec"] for run in runs["baseline"]]))
+        for side, rows in runs.items():
+            row = rows[0][rule]
+            sec = float(np.median([run[rule]["sec"] for run in rows]))
+            rhs = (row["acc"] + row["rej"]) * evaluations
+            flops = rhs * RHS_FLOPS + (row["acc"] + row["rej"]) * step_flops(1 + (rule == "either"))
+            gflops = flops * row["integrated"] / sec / 1e9
+            print(f"{rule:7s} {side:9s} {row['cells'] / sec:9.0f} {base / sec:5.2f}x "
+                  f"{row['acc']:6.0f} {row['rej']:5.0f} {rhs:8.0f} "
+                  f"{rhs * row['integrated'] / sec / 1e6:7.1f} {gflops:7.1f} "
                   f"{100 * gflops * 1e9 / peak:6.1f}%")  # fmt: skip
-        print(f"{rule:7s} {integrated} cells integrated of {cells}; old and new agree (verdict, "
-              f"0.01 s) on {100 * rows[0]['agree']:.2f} %")  # fmt: skip
-    rate = float(np.median([run["flip_times"] for run in runs]))
-    print(f"new kernel through flip_times (island, mirror, wrapper): {rate:.0f} points/s")
-
-
-def compare_rules(args: argparse.Namespace, a: np.ndarray, b: np.ndarray) -> None:
-    """measure_rules in `args.processes` fresh processes, one after the other, then the table.
-
-    Each process loads the compiled kernels at other addresses and meets the machine at another
-    moment: single processes gave ratios up to 15 % apart, so the table shows medians.
-    """
-    if args.processes <= 1:
-        print_rules([measure_rules(a, b, args.repeat)])
-        return
-    runs = []
-    for k in range(args.processes):
-        child = [sys.executable, __file__, "--child", "--stride", str(args.stride),
-                 "--repeat", str(args.repeat)]  # fmt: skip
-        done = subprocess.run(child, capture_output=True, text=True, check=True)
-        runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
-        print(f"process {k + 1} of {args.processes}: seed-rule ratio "
-              f"{runs[-1]['second']['dp5']['sec'] / runs[-1]['second']['vern7']['sec']:.2f}x",
-              flush=True)  # fmt: skip
-    print_rules(runs)
-
-
-def compare_loops(a: np.ndarray, b: np.ndarray, loop_points: int, scipy_points: int) -> None:
-    """The seed rule against plain per-point loops and scipy (the old DP5 tolerance)."""
-    coeffs = PHYSICS.coefficients()
-    angle, t_max = math.pi, 25.0
-    rtol = OLD_TOLERANCE["second"]
-    loop_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, rtol, rtol)
-    rk4_flip_times(a[:2], b[:2], coeffs, t_max, False, True, angle, 0.002)
-    got, t_kernel = timed(kernels.flip_times, a, b, PHYSICS, t_max=t_max, pendulum="second")
-    rate = {"new kernel (lanes, SIMD, island + mirror skipped)": a.size / t_kernel}
-    rng = np.random.default_rng(0)
-    pick = rng.choice(a.size, size=min(loop_points, a.size), replace=False)
-    args = (coeffs, t_max, False, True, angle)
-    loop, t_loop = timed(loop_flip_times, a[pick], b[pick], *args, rtol, rtol)
-    rate["plain per-point numba loop, DP5(4) at the old tolerance"] = pick.size / t_loop
-    _, t_rk4 = timed(rk4_flip_times, a[pick], b[pick], *args, 0.002)
-    rate["plain per-point numba loop, RK4 dt = 0.002 s"] = pick.size / t_rk4
-    few = pick[:scipy_points]
-    t0 = time.process_time()
-    for i in few:
-        scipy_flip(a[i], b[i], coeffs, t_max, (1,), angle, rtol, rtol, max_step=np.inf)
-    rate[f"scipy DOP853, rtol {rtol:g} (sample)"] = few.size / (time.process_time() - t0)
-    both = np.isinf(loop) == np.isinf(got[pick])
-    close = np.isinf(loop) | (np.abs(loop - np.where(np.isinf(got[pick]), 0, got[pick])) < 0.01)
-    base = rate["plain per-point numba loop, DP5(4) at the old tolerance"]
-    print(f"\n{'seed rule, method':58s} {'points/s':>10s} {'vs plain loop':>14s}")
-    for name, r in rate.items():
-        print(f"{name:58s} {r:10.0f} {r / base:13.1f}x")
-    print(f"kernel vs plain loop: same verdict and flip time within 0.01 s on "
-          f"{100 * np.mean(both & close):.2f} %")  # fmt: skip
+        same = runs["baseline"][0][rule]["digest"] == runs["new"][0][rule]["digest"]
+        print(f"{rule:7s} flip times bit for bit the baseline's: {'yes' if same else 'NO'}")
+    for key, label in (("rod_either_100", "either, rods g = l = 1, T = 100 s (points/s)"),
+                       ("chaos", "chaos indicators, seed, 25 s (cells/s)")):  # fmt: skip
+        base = float(np.median([run[key] for run in runs["baseline"]]))
+        new = float(np.median([run[key] for run in runs["new"]]))
+        print(f"{label:48s} baseline {base:8.1f}  new {new:8.1f}  {new / base:5.2f}x")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--baseline", default="8003618", help="git revision (default 8003618)")
     parser.add_argument("--stride", type=int, default=17, help="sub-grid stride (default 17)")
-    parser.add_argument("--scipy", type=int, default=100, help="points for scipy (default 100)")
-    parser.add_argument("--loop-points", type=int, default=4000, help="points per plain loop")
-    parser.add_argument("--repeat", type=int, default=5, help="timed runs per kernel (best)")
-    parser.add_argument(
-        "--processes", type=int, default=3,
-        help="fresh processes for the lane comparison, medians shown (default 3)",
-    )  # fmt: skip
-    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs per rule (best)")
+    parser.add_argument("--processes", type=int, default=3, help="fresh processes per side")
+    parser.add_argument("--chaos-stride", type=int, default=4, help="every k-th cell for chaos")
+    parser.add_argument("--json", type=Path, help="also write the raw figures here")
+    parser.add_argument("--tables", type=Path, help="print the tables of a --json file, only")
+    parser.add_argument("--child", nargs="*", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    a, b = seed_subgrid(args.stride)
-    if args.child:  # one process's measurements, as JSON for the parent
-        print(json.dumps(measure_rules(a, b, args.repeat)))
+    if args.tables is not None:
+        saved = json.loads(args.tables.read_text())
+        compile_table(saved["cold"], saved["warm"])
+        lanes_table(saved["runs"])
         return
-    print(f"seed sub-grid: {a.size} points (stride {args.stride} of {N}^2), single thread")
-    compare_rules(args, a, b)
-    compare_loops(a, b, args.loop_points, args.scipy)
+    if args.child is not None:  # one process's measurements, as JSON for the parent
+        if args.child == ["compile"]:
+            print(json.dumps(child_compile()))
+        else:
+            print(json.dumps(child_lanes(args.stride, args.repeat, args.chaos_stride)))
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "baseline"
+        base.mkdir()
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", args.baseline, "kernels"],
+                                 capture_output=True, check=True).stdout  # fmt: skip
+        subprocess.run(["tar", "-x", "-C", str(base)], input=archive, check=True)
+        sides = {"baseline": base, "new": ROOT}
+        cold, warm = {}, {}
+        for side, path in sides.items():
+            cache = Path(tmp) / f"cache-{side}"
+            cold[side] = run_child(path, cache, "compile")
+            warm[side] = run_child(path, cache, "compile")
+            print(f"{side}: compiled ({sum(v['cpu'] for v in cold[side].values()):.0f} CPU s)",
+                  flush=True)  # fmt: skip
+        a, _ = seed_subgrid(args.stride)
+        print(
+            f"\nbaseline {args.baseline} against this tree (kernel {kernels.KERNEL_VERSION}); "
+            f"seed sub-grid {a.size} points (stride {args.stride}), single thread"
+        )
+        compile_table(cold, warm)
+        runs: dict = {side: [] for side in sides}
+        lane_args = ["lanes", "--stride", str(args.stride), "--repeat", str(args.repeat),
+                     "--chaos-stride", str(args.chaos_stride)]  # fmt: skip
+        for k in range(args.processes):
+            for side, path in sides.items():  # alternate: both sides meet the same moments
+                found = run_child(path, Path(tmp) / f"cache-{side}", *lane_args)
+                runs[side].append(found)
+            print(f"lanes: process pair {k + 1} of {args.processes} done", flush=True)
+        if args.json is not None:
+            args.json.write_text(json.dumps({"cold": cold, "warm": warm, "runs": runs}))
+        lanes_table(runs)
 
 
 if __name__ == "__main__":

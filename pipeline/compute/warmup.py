@@ -28,10 +28,10 @@ logger = logging.getLogger(__name__)
 
 LOCK_NAME = "dpfractal-compile.lock"
 
-# Rough CPU seconds of each kernel's cold compile (scripts/bench_kernel.py --compile, kernel
-# 2.2.0 on the project's 2-core AMD EPYC; docs/explanation/kernel-performance.md): only for
-# the announcement's "about", machines differ by 3x.
-COMPILE_SECONDS = {"flip_times": 15.0, "chaos_indicators": 10.0, "simulate": 3.0}
+# Rough CPU seconds of each kernel's cold compile (scripts/bench_kernel.py on the project's
+# 2-core AMD EPYC, docs/explanation/kernel-performance.md): only for the announcement's
+# "about"; machines differ by 3x.
+COMPILE_SECONDS = {"flip_times": 20.0, "chaos_indicators": 8.0, "simulate": 2.0}
 
 _WHAT = {
     "flip_times": "flip-time",
