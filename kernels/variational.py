@@ -4,7 +4,8 @@ A tangent vector delta = (d1, d2, e1, e2) (angle and rate perturbations, rad and
 with the exact Jacobian of the equations of motion: d' = e, e' = J_theta d + J_omega e. The
 Jacobian is never formed: `tangent_accelerations` differentiates the acceleration formula of
 `dynamics.accelerations` along delta (derived in the comments below; tests/test_chaos.py checks
-it against central finite differences and complex-step derivatives).
+it against central finite differences and complex-step derivatives), on the pieces of the same
+body (`dynamics.equation_terms`), so the two cannot drift apart.
 
 Tangent norms and dot products weigh the rates by tau^2 (tau = `Pendulum.time_scale`), so the
 four components share one unit (rad): |delta|^2 = d1^2 + d2^2 + tau^2 (e1^2 + e2^2).
@@ -20,6 +21,7 @@ import math
 
 from numba import njit
 
+from .dynamics import equation_terms
 from .integrators import (  # Dormand & Prince (1980), the tableau `simulate` steps with
     A21,
     A31,
@@ -49,25 +51,17 @@ from .integrators import (  # Dormand & Prince (1980), the tableau `simulate` st
     E7,
     scaled_error2,
 )
-from .jit import FLAGS
-from .trig import sincos
+from .jit import INLINE
 
 _C2, _C3, _C4, _C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def tangent_accelerations(th1, th2, w1, w2, d1, d2, e1, e2, big_a, big_b, big_c, big_p, big_q):
     """(th1'', th2'') in rad/s^2 and their derivatives along the tangent (d1, d2, e1, e2)."""
-    s1, c1 = sincos(th1)
-    s2, c2 = sincos(th2)
-    sd = s1 * c2 - c1 * s2  # sin(th1 - th2)
-    cd = c1 * c2 + s1 * s2  # cos(th1 - th2)
-    bc = big_b * cd
-    rhs1 = -big_b * sd * w2 * w2 - big_p * s1
-    rhs2 = big_b * sd * w1 * w1 - big_q * s2
-    inv_det = 1.0 / (big_a * big_c - bc * bc)
-    acc1 = (big_c * rhs1 - bc * rhs2) * inv_det
-    acc2 = (big_a * rhs2 - bc * rhs1) * inv_det
+    s1, c1, s2, c2, sd, cd, bc, rhs1, rhs2, inv_det, acc1, acc2 = equation_terms(
+        th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q
+    )
     # Along delta, with dD = d1 - d2: d(sin D) = cos D dD, d(B cos D) = -B sin D dD,
     # d(det) = -2 B cos D d(B cos D); rhs and numerators by the product rule; then
     # d(acc) = (d(num) - acc d(det)) / det.
@@ -81,7 +75,7 @@ def tangent_accelerations(th1, th2, w1, w2, d1, d2, e1, e2, big_a, big_b, big_c,
     return acc1, acc2, (dnum1 - acc1 * ddet) * inv_det, (dnum2 - acc2 * ddet) * inv_det
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def growth_rate(d1, d2, e1, e2, f1, f2, tau2):
     """g = (delta' . delta) / |delta|^2 in 1/s, with delta' = (e1, e2, f1, f2)."""
     dot = d1 * e1 + d2 * e2 + tau2 * (e1 * f1 + e2 * f2)
@@ -89,7 +83,7 @@ def growth_rate(d1, d2, e1, e2, f1, f2, tau2):
     return dot / norm2
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def _rates(t, x1, x2, v1, v2, y1, y2, z1, z2, u, tau2, ca, cb, cc, cp, cq):
     # The derivatives of (th, w, d, e, u, w_megno) at one stage (th' = v and d' = z are implied).
     g1, g2, k1, k2 = tangent_accelerations(x1, x2, v1, v2, y1, y2, z1, z2, ca, cb, cc, cp, cq)
@@ -98,7 +92,7 @@ def _rates(t, x1, x2, v1, v2, y1, y2, z1, z2, u, tau2, ca, cb, cc, cp, cq):
     return g1, g2, k1, k2, du, dw
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def variational_step(
     t, p1, p2, q1, q2, f1, f2, d1, d2, e1, e2, k1, k2, u, w, h, rtol, atol, tau2,
     ca, cb, cc, cp, cq,
@@ -207,7 +201,7 @@ def variational_step(
     return n1, n2, m1, m2, g1_7, g2_7, c1, c2, y1, y2, k1_7, k2_7, nu, nw, err2
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def hermite(s, p0, p1, q0, q1, a0, a1, h):
     """A coordinate at fraction s in [0, 1] of a step of h s: quintic Hermite from its value,
     rate and acceleration at both ends (error O(h^6), below the step's own)."""
@@ -222,7 +216,7 @@ def hermite(s, p0, p1, q0, q1, a0, a1, h):
     return p0 + s * (u0 + s * (0.5 * v0 + s * (c3 + s * (c4 + s * c5))))
 
 
-@njit(inline="always", **FLAGS)
+@njit(**INLINE)
 def top_level(theta, two_pi_rule):
     """Which passage band an angle lies in: changes by one at each pass over the flip angle.
 
