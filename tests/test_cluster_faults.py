@@ -1,0 +1,110 @@
+"""Clusters that change under a run: a scheduler that dies, workers that come and go.
+
+Real `dask scheduler` and `dask worker` processes on 127.0.0.1 (conftest.DaskCluster), the
+driver a real `dpfractal` process; every run ends with the bytes of an undisturbed one.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import DaskCluster, chunk_bytes, tiny_config, wait_for
+
+from pipeline.cli import main
+
+DPFRACTAL = Path(sys.executable).with_name("dpfractal")
+# Long enough (a few seconds of tiles) for the cluster to change while it runs.
+GRID = {"resolution": [96, 96], "tile": 8}
+FLIP = {"pendulum": "second", "angle": "pi", "t_max": 12.0}
+
+
+def _config(tmp_path: Path, name: str) -> Path:
+    path = tmp_path / f"{name}.yaml"
+    store = tmp_path / f"{name}.zarr"
+    path.write_text(yaml.safe_dump(tiny_config(store, grid=GRID, flip=FLIP)))
+    return path
+
+
+def _tiles(store: Path) -> int:
+    return len(list((store / "status" / "c").rglob("*"))) if store.exists() else 0
+
+
+@pytest.fixture
+def reference(tmp_path: Path) -> Path:
+    assert main(["run", str(_config(tmp_path, "reference"))]) == 0
+    return tmp_path / "reference.zarr"
+
+
+def _cluster(folder: Path, workers: int = 1) -> DaskCluster:
+    folder.mkdir()
+    cluster = DaskCluster(folder)
+    try:
+        for _ in range(workers):
+            cluster.add_worker()
+        cluster.wait_for_workers(workers)
+    except BaseException:
+        cluster.close()
+        raise
+    return cluster
+
+
+def _drive(*argv: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [str(DPFRACTAL), *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+
+
+def test_a_scheduler_killed_mid_run_is_one_line_exit_1_and_a_resume_on_a_new_one_completes(
+    tmp_path: Path, reference: Path
+) -> None:
+    config = _config(tmp_path, "killed")
+    store = tmp_path / "killed.zarr"
+    first = _cluster(tmp_path / "first")
+    try:
+        driver = _drive("run", str(config), "--scheduler", first.address)
+        wait_for(lambda: _tiles(store) >= 2, 120, "two tiles")
+        scheduler = first.processes[0]
+        os.killpg(scheduler.pid, signal.SIGKILL)
+        scheduler.wait()
+        _, err = driver.communicate(timeout=120)
+    finally:
+        first.close()
+    assert driver.returncode == 1, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and first.address in lines[0], err
+    assert "Traceback" not in err
+    second = _cluster(tmp_path / "second")
+    try:
+        assert main(["resume", str(store), "--scheduler", second.address]) == 0
+    finally:
+        second.close()
+    assert chunk_bytes(store) == chunk_bytes(reference)
+
+
+def test_workers_that_join_and_leave_mid_run_change_nothing_in_the_result(
+    tmp_path: Path, reference: Path
+) -> None:
+    config = _config(tmp_path, "changing")
+    store = tmp_path / "changing.zarr"
+    cluster = _cluster(tmp_path / "cluster")
+    try:
+        driver = _drive("run", str(config), "--scheduler", cluster.address)
+        wait_for(lambda: _tiles(store) >= 2, 120, "two tiles")
+        joined = [cluster.add_worker(), cluster.add_worker()]
+        cluster.wait_for_workers(3)
+        done = _tiles(store)
+        wait_for(lambda: _tiles(store) >= done + 4, 120, "four more tiles")
+        os.killpg(joined[0].pid, signal.SIGTERM)  # leaves gracefully: its tasks move on
+        os.killpg(cluster.workers[0].pid, signal.SIGKILL)  # vanishes
+        _, err = driver.communicate(timeout=300)
+    finally:
+        cluster.close()
+    assert driver.returncode == 0, err
+    assert "Traceback" not in err
+    assert chunk_bytes(store) == chunk_bytes(reference)
