@@ -6,11 +6,12 @@ asks for one of `CHAOS_METRICS`.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-import kernels
+if TYPE_CHECKING:  # imported by `effective`, so that reading a config loads no numba
+    import kernels
 
 __all__ = ["CHAOS_METRICS", "Chaos", "check_chaos_used"]
 
@@ -36,6 +37,8 @@ class Chaos(BaseModel):
 
     def effective(self, physics: kernels.Pendulum) -> dict[str, float]:
         """The settings the kernel will use, defaults written out."""
+        import kernels
+
         return {
             "rtol": kernels.CHAOS_TOLERANCE if self.rtol is None else self.rtol,
             "atol": kernels.CHAOS_TOLERANCE if self.atol is None else self.atol,

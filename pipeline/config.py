@@ -12,7 +12,7 @@ import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import (
     AfterValidator,
@@ -29,13 +29,18 @@ from pydantic import (
     model_validator,
 )
 
-import kernels
 from pipeline.angles import check_range, parse_angle, parse_range
 from pipeline.chaos_settings import Chaos, check_chaos_used
+from pipeline.cluster_settings import Cluster
 from pipeline.config_file import describe_errors, read_config_file, resolve_paths
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
 from pipeline.metric_config import DEFAULT_METRICS, Certainty, MetricName, check_metrics
+
+# The kernels (numba) are imported by the methods that need them, not to read a config: a
+# config error is reported without loading numba (tests/test_startup.py).
+if TYPE_CHECKING:
+    import kernels
 
 __all__ = [
     "AngleRange",
@@ -80,6 +85,8 @@ class Physics(_Model):
 
     def pendulum(self) -> kernels.Pendulum:
         """The kernels' value for this physics: the one place a config becomes kernel input."""
+        import kernels
+
         return kernels.Pendulum(
             model=self.model,
             g=self.g,
@@ -149,35 +156,13 @@ class Integrator(_Model):
 
     def effective(self, pendulum: str) -> dict[str, float]:
         """The tolerances the kernel will use: the kernel's default for the flip rule if unset."""
+        import kernels
+
         default = kernels.default_tolerance(pendulum)
         return {
             "rtol": default if self.rtol is None else self.rtol,
             "atol": default if self.atol is None else self.atol,
         }
-
-
-class Cluster(_Model):
-    """Where the job runs: a LocalCluster of `workers` processes, a running `scheduler` at an
-    address, or the one a `scheduler_file` names (dask-jobqueue, dask-mpi, `dask scheduler
-    --scheduler-file`).
-    """
-
-    workers: Annotated[StrictInt, Field(ge=0)] | None = None
-    scheduler: Annotated[str, Field(min_length=1)] | None = None
-    scheduler_file: Path | None = None
-
-    @model_validator(mode="after")
-    def _one_of(self) -> Cluster:
-        given = [
-            name
-            for name in ("workers", "scheduler", "scheduler_file")
-            if getattr(self, name) is not None
-        ]
-        if len(given) > 1:
-            raise ValueError(
-                f"give one of workers, scheduler or scheduler_file, not {' and '.join(given)}"
-            )
-        return self
 
 
 class Zoom(_Model):
@@ -209,7 +194,7 @@ class Job(_Model):
     certainty: Certainty = Certainty()
     store: Path | str
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
-    cluster: Cluster = Cluster(workers=2)
+    cluster: Cluster = Cluster(workers="auto")
     zooms: dict[str, Zoom] = {}
 
     @field_validator("store", mode="before")
@@ -293,4 +278,4 @@ def load_job(source: str | Path | Mapping[str, Any], base_dir: str | Path | None
     try:
         return Job.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(describe_errors(exc)) from None
+        raise ConfigError(describe_errors(exc, Job)) from None

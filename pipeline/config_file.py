@@ -5,11 +5,14 @@ wrong with the data, field by field.
 
 from __future__ import annotations
 
+import difflib
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from pipeline.errors import ConfigError
 from pipeline.locations import parse_location
@@ -97,17 +100,81 @@ def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     return data
 
 
-def describe_errors(error: ValidationError) -> str:
-    """One line per validation error, each starting with the dotted field path."""
+def describe_errors(error: ValidationError, model: type[BaseModel] | None = None) -> str:
+    """One line per validation error, each starting with the dotted field path.
+
+    With the `model` validated, an unknown key says which known key it was probably meant to
+    be (`grid.resolutoin: unknown key; did you mean resolution?`), and the "is required" of
+    that key is left out: it is the same mistake.
+    """
+    items = error.errors()
+    meant = {
+        (*item["loc"][:-1], close)
+        for item in items
+        if item["type"] == "extra_forbidden" and (close := _closest(model, item["loc"])) is not None
+    }
     lines = []
-    for item in error.errors():
-        path = ""
-        for part in item["loc"]:
-            path += f"[{part}]" if isinstance(part, int) else f".{part}" if path else str(part)
+    for item in items:
+        if item["type"] == "missing" and tuple(item["loc"]) in meant:
+            continue
         message = item["msg"].removeprefix("Value error, ")
         if item["type"] == "missing":
             message = "is required"
         elif item["type"] == "extra_forbidden":
-            message = "unknown key"
-        lines.append(f"{path or 'config'}: {message}")
+            message = "unknown key" + _suggestion(model, item["loc"])
+        lines.append(f"{_dotted(item['loc']) or 'config'}: {message}")
     return "\n".join(lines)
+
+
+def _dotted(loc: tuple[int | str, ...]) -> str:
+    path = ""
+    for part in loc:
+        path += f"[{part}]" if isinstance(part, int) else f".{part}" if path else str(part)
+    return path
+
+
+def _closest(model: type[BaseModel] | None, loc: tuple[int | str, ...]) -> str | None:
+    known = _known_keys(model, loc[:-1]) if model is not None else None
+    close = difflib.get_close_matches(str(loc[-1]), known or [], n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
+def _suggestion(model: type[BaseModel] | None, loc: tuple[int | str, ...]) -> str:
+    # "; did you mean X?" from the keys the section at loc[:-1] knows, else the keys themselves
+    # (tests/test_config.py::test_an_unknown_key_suggests_the_known_key_it_resembles).
+    close = _closest(model, loc)
+    if close is not None:
+        return f"; did you mean {close}?"
+    known = _known_keys(model, loc[:-1]) if model is not None else None
+    return f" (known: {', '.join(known)})" if known else ""
+
+
+def _known_keys(model: type[BaseModel], loc: tuple[int | str, ...]) -> list[str] | None:
+    # Walk the model along the error's location: a field's type, through Optional and the
+    # values of a dict (a zoom's name) or a tuple's items, to the model that forbids the key.
+    kinds: list[Any] = [model]
+    for part in loc:
+        kinds = [inner for kind in kinds for inner in _inside(kind, part)]
+    models = [kind for kind in kinds if isinstance(kind, type) and issubclass(kind, BaseModel)]
+    return list(models[0].model_fields) if models else None
+
+
+def _inside(kind: Any, part: int | str) -> list[Any]:
+    if isinstance(kind, type) and issubclass(kind, BaseModel):
+        field = kind.model_fields.get(str(part))
+        return [] if field is None else _unwrap(field.annotation)
+    origin = typing.get_origin(kind)
+    if origin is dict:
+        return _unwrap(typing.get_args(kind)[1])
+    if origin in (list, tuple):
+        return [inner for arg in typing.get_args(kind) for inner in _unwrap(arg)]
+    return []
+
+
+def _unwrap(kind: Any) -> list[Any]:
+    # Annotated[X, ...] -> X; X | None -> X, None.
+    if typing.get_origin(kind) is typing.Annotated:
+        return _unwrap(typing.get_args(kind)[0])
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+        return [inner for arg in typing.get_args(kind) for inner in _unwrap(arg)]
+    return [kind]

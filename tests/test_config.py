@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -169,3 +170,44 @@ def test_metrics_default_to_flip_time_and_leave_the_hash_as_it_was(tmp_path: Pat
     # A flip-time-only job hashes what it hashed before jobs could choose metrics.
     assert "metrics" not in implicit.result_spec()
     assert implicit.result_hash() == explicit.result_hash()
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda c: c | {"grid": {**c["grid"], "resolutoin": c["grid"].pop("resolution")}},
+            "grid.resolutoin: unknown key; did you mean resolution?",
+        ),
+        (
+            lambda c: c | {"clutser": c.pop("cluster")},
+            "clutser: unknown key; did you mean cluster?",
+        ),
+        (
+            lambda c: c | {"zooms": {"bud": {"theta1": [0, 1], "theta3": [0, 1]}}},
+            "zooms.bud.theta3: unknown key; did you mean theta2?",
+        ),
+        (
+            lambda c: c | {"physics": c["physics"] | {"gravity": 9.8}},
+            "physics.gravity: unknown key (known: model, g, length, mass, mass2, length2)",
+        ),
+    ],
+)
+def test_an_unknown_key_suggests_the_known_key_it_resembles(
+    tmp_path: Path, change: Any, message: str
+) -> None:
+    # One line: the "is required" of the key that was misspelt is the same mistake.
+    with pytest.raises(ConfigError) as error:
+        load_job(change(tiny_config(tmp_path / "a.zarr")))
+    assert str(error.value) == message
+
+
+def test_workers_default_to_auto_and_take_auto_or_a_count(tmp_path: Path) -> None:
+    config = tiny_config(tmp_path / "a.zarr")
+    del config["cluster"]
+    assert load_job(config).cluster.workers == "auto"
+    for workers in ("auto", 0, 3):
+        assert load_job(config | {"cluster": {"workers": workers}}).cluster.workers == workers
+    # An execution setting: the hash is the same whatever it says.
+    hashes = {load_job(config | {"cluster": {"workers": w}}).result_hash() for w in ("auto", 2)}
+    assert len(hashes) == 1

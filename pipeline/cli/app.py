@@ -14,6 +14,7 @@ import functools
 import logging
 import re
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -37,7 +38,6 @@ from pipeline.cli import (
     video,
     zoom,
 )
-from pipeline.compute import TaskFailed
 from pipeline.errors import Interrupted, RunFailed, StoreDamaged, UserError
 
 __all__ = ["EXIT_STATUS", "app", "main", "shorten"]
@@ -51,10 +51,19 @@ def _os_error(exc: OSError) -> str:
     return f"{exc.strerror}{where}"
 
 
-# (error type, exit status, the one line it prints); the first matching row applies.
-EXIT_STATUS: tuple[tuple[type[BaseException], int, Callable[[Any], str]], ...] = (
+def _is_task_failed(exc: BaseException) -> bool:
+    # compute.TaskFailed, without importing the task code (numba, zarr) to ask: a task can only
+    # have failed once that module is loaded.
+    tasks = sys.modules.get("pipeline.compute.tasks")
+    return tasks is not None and isinstance(exc, tasks.TaskFailed)
+
+
+# (error type or test, exit status, the one line it prints); the first matching row applies.
+EXIT_STATUS: tuple[
+    tuple[type[BaseException] | Callable[[BaseException], bool], int, Callable[[Any], str]], ...
+] = (
     (UserError, 2, str),
-    (TaskFailed, 1, lambda exc: f"{exc}; finished tiles are kept, rerun to continue"),
+    (_is_task_failed, 1, lambda exc: f"{exc}; finished tiles are kept, rerun to continue"),
     (RunFailed, 1, str),
     (StoreDamaged, 3, str),
     (OSError, 1, _os_error),
@@ -101,7 +110,11 @@ def _with_exit_status(command: Callable[..., Any]) -> Callable[..., Any]:
             raise typer.Exit(128 + number) from None
         except Exception as exc:
             for kind, status, line in EXIT_STATUS:
-                if isinstance(exc, kind):
+                if (
+                    isinstance(kind, type)
+                    and isinstance(exc, kind)
+                    or (not isinstance(kind, type) and kind(exc))
+                ):
                     _error(line(exc))
                     raise typer.Exit(status) from None
             raise

@@ -10,7 +10,6 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from pipeline.cli.options import CommandError, OutOpt, StoreArg
@@ -19,6 +18,7 @@ from pipeline.cli.stores import default_out, open_store_map, reads_store, stem
 from pipeline.locations import Location
 
 if TYPE_CHECKING:
+    import numpy as np
     import xarray as xr
 
     from pipeline.pictures import MapInfo, Window
@@ -90,6 +90,8 @@ def write_metric_renders(
 
 
 def _start_of(values: np.ndarray, rows: np.ndarray, cols: np.ndarray, target: float) -> int:
+    import numpy as np
+
     # The cell of the set whose value lies nearest the target (a typical member).
     return int(np.argmin(np.abs(values[rows, cols] - target)))
 
@@ -113,6 +115,8 @@ def buds(
     ] = 400.0,
 ) -> None:
     """Find the buds (never flip, outside the energy island), measure them, compare with the sea."""
+    import numpy as np
+
     import kernels
     from pipeline.experiments import QUANTILES, measure_buds, plot_buds
     from pipeline.metrics import REGULAR_MEGNO, STATUS_PENDING

@@ -11,7 +11,6 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
-import numpy as np
 import typer
 
 from pipeline.cli.jobs import cluster_settings
@@ -21,6 +20,8 @@ from pipeline.cli.reports import say_cluster_started
 from pipeline.cli.stores import default_out, open_store_map, reads_store, stem
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from pipeline.experiments import BasinEntropy, BoxCount
 
 __all__ = ["COMMANDS", "dimension", "outcome_bands"]
@@ -30,6 +31,8 @@ BANDS = 5  # flip-time classes for the multi-basin entropy: t_max / 5 wide, plus
 
 def outcome_bands(flip_time: np.ndarray, t_max: float, bands: int = BANDS) -> np.ndarray:
     """Outcome classes of flip times (s): 0 no flip by t_max, k = 1..bands the k-th time band."""
+    import numpy as np
+
     finite = np.isfinite(flip_time)
     index = np.floor(np.where(finite, flip_time, 0.0) / t_max * bands).astype(np.int64)
     return np.where(finite, 1 + np.clip(index, 0, bands - 1), 0)
@@ -58,6 +61,8 @@ def dimension(
     f = f₀ + A ε^β with f₀ > 0 is a fat fractal (Heyl). The starts run on the job's cluster
     (or --scheduler/--workers) with the job's physics, flip rule and tolerances.
     """
+    import numpy as np
+
     from pipeline.compute import cluster_client, uncertain_starts
     from pipeline.experiments import (
         fit_uncertainty,
@@ -144,6 +149,8 @@ def _box_count(flips: np.ndarray) -> BoxCount | None:
 
 
 def _entropies(cells: np.ndarray, t_max: float, box: int) -> dict[str, BasinEntropy]:
+    import numpy as np
+
     from pipeline.experiments import basin_entropy
 
     classes = {

@@ -6,16 +6,13 @@ from typing import Annotated
 
 import typer
 
-import kernels
 from pipeline.cli.jobs import cluster_settings
 from pipeline.cli.options import SchedulerOpt, WorkersOpt
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import report, say_cluster_started
-from pipeline.compute import check_extension, cluster_client, extend_job
-from pipeline.config import load_job
+from pipeline.cli.stores import whether_a_store
 from pipeline.errors import Interrupted, UserError
 from pipeline.locations import location_name
-from pipeline.store import saved_job
 
 __all__ = ["COMMANDS"]
 
@@ -42,6 +39,12 @@ def extend(
 
     An interrupted extension is finished by running this again or by `dpfractal resume`.
     """
+    import kernels
+    from pipeline.compute import check_extension, cluster_client, extend_job
+    from pipeline.compute.cluster import choose_cluster
+    from pipeline.config import load_job
+    from pipeline.store import saved_job
+
     if target.endswith(_CONFIG_SUFFIXES):
         wanted = load_job(target)
         stored = saved_job(wanted.store)
@@ -52,10 +55,13 @@ def extend(
     else:
         if t_max is None:
             raise UserError(f"give the new horizon: dpfractal extend {target} --t-max SECONDS")
+        whether_a_store(target)
         stored = saved_job(target)
         wanted = stored.model_copy(update={"flip": stored.flip.model_copy(update={"t_max": t_max})})
     check_extension(stored, wanted, kernels.KERNEL_VERSION)  # before a cluster starts
-    cluster = cluster_settings(stored, scheduler, workers)
+    # `workers: auto` sizes the extension by the whole map at the new horizon: at most what the
+    # cells still swinging need.
+    cluster = choose_cluster(cluster_settings(stored, scheduler, workers), [wanted])
     with cluster_client(cluster, started=say_cluster_started) as client:
         label = f"{location_name(stored.store)} to {wanted.flip.t_max:g} s"
         try:

@@ -4,45 +4,30 @@ from __future__ import annotations
 
 from datetime import datetime
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
-from distributed import Client
 
-import kernels
 from pipeline.cli.options import SchedulerOpt, WorkersOpt, store_option
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import print_report, report, say_cluster_started, say_dashboard
-from pipeline.compute import (
-    RunSummary,
-    cluster_client,
-    mark_pending,
-    run_job,
-    submit_job,
-    tasks_on_scheduler,
-    verify_job,
-)
-from pipeline.config import Cluster, Job, load_job
-from pipeline.errors import Interrupted
-from pipeline.locations import location_name
-from pipeline.store import (
-    check_store,
-    done_tiles,
-    is_locked,
-    job_store,
-    last_advanced,
-    lock_store,
-    read_record,
-    saved_job,
-)
-from pipeline.store.horizons import extension_under_way, horizon_history, tile_horizons
-from pipeline.tiling import lost_symmetry, plan_tiles
+from pipeline.cli.stores import whether_a_store
+
+# The kernels (numba), dask, distributed and zarr load inside the commands that use them, so
+# that `--help` and a config error answer at once (tests/test_startup.py).
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from pipeline.compute import RunSummary
+    from pipeline.config import Cluster, Job
 
 __all__ = ["COMMANDS", "cluster_settings", "run_jobs"]
 
 
 def cluster_settings(job: Job, scheduler: str | None, workers: int | None) -> Cluster:
     """The cluster of --scheduler or --workers, else the job's own."""
+    from pipeline.config import Cluster
+
     if scheduler is not None and workers is not None:
         raise typer.BadParameter("give either --scheduler or --workers, not both")
     if scheduler is not None:
@@ -59,7 +44,17 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     once; an interrupted run says which store to resume. With `repair`, each store is verified
     first and its damaged tiles are marked pending, so the run computes them again.
     """
+    import kernels
+    from pipeline.compute import cluster_client, run_job
+    from pipeline.compute.cluster import choose_cluster
+    from pipeline.errors import Interrupted
+    from pipeline.locations import location_name
+    from pipeline.store import check_store, job_store
+    from pipeline.store.horizons import extension_under_way
+    from pipeline.tiling import lost_symmetry
+
     fresh = {job.store: check_store(job, kernels.KERNEL_VERSION) for job in jobs}
+    cluster = choose_cluster(cluster, jobs)  # `workers: auto`: here, or a LocalCluster
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
         say_dashboard(client)
@@ -87,6 +82,10 @@ def _mark_damage_pending(job: Job, client: Client | None) -> None:
     # Verify, then mark the damaged tiles pending so that the run computes them with the rest.
     # The lock is let go between this and the run (which takes it again): a driver starting in
     # between would compute the same tiles, to the same bytes.
+    from pipeline.compute import mark_pending, verify_job
+    from pipeline.locations import location_name
+    from pipeline.store import job_store, lock_store
+
     with JobProgress(f"verify {location_name(job.store)}", console=console) as progress:
         found = verify_job(job, client, progress)
     print_report(found, job.store)
@@ -107,6 +106,8 @@ def run(
 
     All jobs run on one cluster: that of --scheduler or --workers, else the first job's.
     """
+    from pipeline.config import load_job
+
     jobs = [load_job(path) for path in configs]  # every config is checked before any runs
     if store is not None:
         if len(jobs) != 1:
@@ -125,6 +126,9 @@ def resume(
     ] = False,
 ) -> None:
     """Continue a job from the config saved in its store (even one stopped while created)."""
+    whether_a_store(store)
+    from pipeline.store import saved_job
+
     job = saved_job(store, interrupted=True)
     run_jobs([job], cluster_settings(job, scheduler, workers), repair=repair)
 
@@ -133,6 +137,10 @@ def status(
     store: Annotated[str, typer.Argument(help="A store made by `dpfractal run` (path or URL).")],
 ) -> None:
     """Show tiles and points done, whether a driver is running, and when it last advanced."""
+    whether_a_store(store)
+    from pipeline.store import done_tiles, is_locked, job_store, last_advanced, saved_job
+    from pipeline.tiling import plan_tiles
+
     job = saved_job(store)
     plan = plan_tiles(job.grid)
     done = done_tiles(job_store(job), plan)
@@ -163,6 +171,10 @@ def status(
 
 
 def _horizon(job: Job) -> str:
+    from pipeline.store import job_store
+    from pipeline.store.horizons import extension_under_way, horizon_history, tile_horizons
+    from pipeline.tiling import plan_tiles
+
     history = horizon_history(job_store(job))
     ladder = " -> ".join(f"{rung.get('t_max'):g} s" for rung in history) or f"{job.flip.t_max:g} s"
     under_way = extension_under_way(job_store(job))
@@ -178,6 +190,9 @@ def _horizon(job: Job) -> str:
 
 def _without_driver(job: Job) -> str:
     # No driver: a job submitted to a cluster may still be running there; ask its scheduler.
+    from pipeline.compute import tasks_on_scheduler
+    from pipeline.store import job_store, read_record
+
     resume = f"`dpfractal resume {job.store}` continues it"
     submitted = read_record(job_store(job), "submitted")
     if submitted is None or not all(
@@ -194,6 +209,8 @@ def _without_driver(job: Job) -> str:
 
 
 def _verified(job: Job, advanced: datetime | None) -> str:
+    from pipeline.store import job_store, read_record
+
     record = read_record(job_store(job), "verified")
     if record is None:
         return f"never (`dpfractal verify {job.store}` reads and checks every chunk)"
@@ -218,6 +235,9 @@ def submit(
     ] = None,
 ) -> None:
     """Hand a job to a running cluster and return; `dpfractal status` follows it."""
+    from pipeline.compute import cluster_client, submit_job
+    from pipeline.config import Cluster, load_job
+
     job = load_job(config)
     if store is not None:
         job = job.model_copy(update={"store": store_option(store)})

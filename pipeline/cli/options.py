@@ -52,7 +52,8 @@ WorkersOpt = Annotated[
     typer.Option(
         "--workers",
         min=0,
-        help="Worker processes of a local cluster; 0 computes in this process, without dask.",
+        help="Worker processes of a local cluster; 0 computes in this process, without dask "
+        "(default: the job's cluster; its `workers: auto` computes a small job here).",
     ),
 ]
 ZoomNameArg = Annotated[str, typer.Argument(help="A zoom window named in the store's job.")]

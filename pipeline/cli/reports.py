@@ -7,11 +7,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline.cli.progress import console
-from pipeline.compute import RunSummary, VerifyReport, dashboard_link
-from pipeline.config import Job
 
 if TYPE_CHECKING:
     from distributed import Client
+
+    from pipeline.compute import RunSummary, VerifyReport
+    from pipeline.config import Job
 
 __all__ = ["print_report", "report", "say_cluster_started", "say_dashboard"]
 
@@ -23,6 +24,8 @@ def say_cluster_started(workers: int, seconds: float) -> None:
 
 def say_dashboard(client: Client | None) -> None:
     """Print the dask dashboard's link of the cluster a command uses, as dask users expect."""
+    from pipeline.compute import dashboard_link
+
     link = dashboard_link(client)
     if link is not None:
         console.print(f"dask dashboard: {link}")

@@ -9,14 +9,31 @@ from typing import TYPE_CHECKING, Any
 
 from pipeline.cli.options import CommandError, store_option
 from pipeline.locations import Location, location_name
-from pipeline.store import damaged_reads
 
 if TYPE_CHECKING:
     import xarray as xr
 
     from pipeline.pictures import ColourScale, MapInfo
 
-__all__ = ["colour_scale", "default_out", "open_store_map", "reads_store", "stem"]
+__all__ = [
+    "colour_scale",
+    "default_out",
+    "open_store_map",
+    "reads_store",
+    "stem",
+    "whether_a_store",
+]
+
+
+def whether_a_store(text: str) -> None:
+    """CommandError for a local path that holds no store, before zarr and numba are imported.
+
+    The message is the one `pipeline.store` gives for it; a mistyped path answers at once
+    (tests/test_startup.py). URLs are left to the store code, which must ask the service.
+    """
+    location = store_option(str(text), "STORE")
+    if isinstance(location, Path) and not (location / "zarr.json").is_file():
+        raise CommandError(f"{location} is not a dpfractal store (no zarr.json)")
 
 
 def reads_store(command: Callable[..., None]) -> Callable[..., None]:
@@ -24,6 +41,9 @@ def reads_store(command: Callable[..., None]) -> Callable[..., None]:
 
     @functools.wraps(command)
     def run(store: str, *args: Any, **kwargs: Any) -> None:
+        whether_a_store(store)
+        from pipeline.store import damaged_reads  # zarr: when the command runs, not for --help
+
         with damaged_reads(str(store)):
             command(store, *args, **kwargs)
 

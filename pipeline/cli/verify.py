@@ -2,27 +2,21 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-import kernels
 from pipeline.cli.jobs import cluster_settings
 from pipeline.cli.options import CommandError, SchedulerOpt, WorkersOpt
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import print_report, say_cluster_started
-from pipeline.compute import (
-    VerifyReport,
-    cluster_client,
-    record_verification,
-    repair_tiles,
-    verify_job,
-)
-from pipeline.config import Cluster, Job
+from pipeline.cli.stores import whether_a_store
 from pipeline.errors import StoreDamaged
 from pipeline.locations import location_name
-from pipeline.store import StoreLocked, check_store, job_store, lock_store, saved_job
-from pipeline.store.horizons import extension_under_way
+
+if TYPE_CHECKING:  # imported by the command itself, so that --help loads none of them
+    from pipeline.compute import VerifyReport
+    from pipeline.config import Job
 
 __all__ = ["COMMANDS", "verify"]
 
@@ -32,6 +26,9 @@ LOCAL_CELLS = 1 << 24
 
 
 def _record(job: Job, report: VerifyReport) -> None:
+    from pipeline.compute import record_verification
+    from pipeline.store import StoreLocked, job_store, lock_store
+
     try:
         with lock_store(job_store(job)):
             record_verification(job, report)
@@ -58,8 +55,15 @@ def verify(
 
     Exit status 3 when damage is found (and not repaired).
     """
+    import kernels
+    from pipeline.compute import cluster_client, repair_tiles, verify_job
+    from pipeline.config import Cluster
+    from pipeline.store import check_store, job_store, saved_job
+    from pipeline.store.horizons import extension_under_way
+
     if not 0.0 <= recompute <= 1.0:
         raise CommandError(f"--recompute: expected a fraction in [0, 1], got {recompute}")
+    whether_a_store(store)
     job = saved_job(store)
     under_way = extension_under_way(job_store(job))
     if under_way is not None:

@@ -8,7 +8,7 @@ is a job of its own (a store beside the map's), so an interrupted video resumes 
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -17,10 +17,10 @@ from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import say_cluster_started
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store, stem
 from pipeline.cli.zoom import cluster_for
-from pipeline.compute import cluster_client, plan_job, run_job
-from pipeline.config import Job, load_job
 from pipeline.locations import sibling
-from pipeline.store import saved_job
+
+if TYPE_CHECKING:  # imported where used, so that --help loads none of them
+    from pipeline.config import Job
 
 __all__ = ["COMMANDS", "zoom_video"]
 
@@ -41,6 +41,8 @@ class _Share:
 
 
 def _frame_job(job: Job, window: object, width: int, height: int, path: str) -> Job:
+    from pipeline.config import load_job
+
     config = job.model_dump(mode="json")
     config["grid"] = {
         "theta1": [max(-math.pi, window.theta1[0]), min(math.pi, window.theta1[1])],
@@ -69,6 +71,7 @@ def zoom_video(
     out: OutOpt = None,
 ) -> None:
     """Zoom from the whole map into a named window, frame by frame, and write it as an MP4."""
+    from pipeline.compute import cluster_client, plan_job, run_job
     from pipeline.pictures import (
         Frame,
         captioned,
@@ -78,6 +81,7 @@ def zoom_video(
         write_mp4,
         zoom_windows,
     )
+    from pipeline.store import saved_job
 
     if frames < 2:
         raise CommandError(f"--frames: expected at least 2, got {frames}")
@@ -113,7 +117,8 @@ def zoom_video(
         f"{frames - len(computed)} from the stored map, {len(computed)} computed "
         f"({sum(not tasks for tasks in pending)} of them already in their stores)"
     )
-    with cluster_client(cluster_for(job, workers), started=say_cluster_started) as client:
+    cluster = cluster_for(job, workers, list(computed.values()))
+    with cluster_client(cluster, started=say_cluster_started) as client:
         with JobProgress(f"{base}-{name} video", console=console) as bar:
             bar.start(sum(map(len, pending)), sum(t.points for tasks in pending for t in tasks))
             for frame_job in computed.values():

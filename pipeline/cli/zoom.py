@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -11,10 +12,11 @@ from pipeline.cli.pictures import write_renders
 from pipeline.cli.progress import JobProgress, console
 from pipeline.cli.reports import say_cluster_started, say_dashboard
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store
-from pipeline.compute import RunSummary, cluster_client, run_job
-from pipeline.config import Cluster, Job, load_job
 from pipeline.locations import location_name, sibling
-from pipeline.store import saved_job
+
+if TYPE_CHECKING:  # imported where used, so that --help loads none of them
+    from pipeline.compute import RunSummary
+    from pipeline.config import Cluster, Job
 
 __all__ = ["COMMANDS", "cluster_for", "zoom"]
 
@@ -37,6 +39,8 @@ def zoom(
     out: OutOpt = None,
 ) -> None:
     """Compute a zoom window afresh at a new resolution (its own store), then render it."""
+    from pipeline.store import saved_job
+
     _, info = open_store_map(store)
     if name not in info.zooms:
         known = ", ".join(sorted(info.zooms)) or "none"
@@ -61,6 +65,8 @@ def zoom(
 def _zoom_job(job: Job, name: str, resolution: int) -> Job:
     # The window at `resolution` cells along θ1 (rows keep its aspect ratio), into a store
     # beside the original named after the window and the resolution.
+    from pipeline.config import load_job
+
     window = job.zooms[name]
     aspect = (window.theta2[1] - window.theta2[0]) / (window.theta1[1] - window.theta1[0])
     rows = max(1, round(resolution * aspect))
@@ -77,17 +83,26 @@ def _zoom_job(job: Job, name: str, resolution: int) -> Job:
     return load_job(config)
 
 
-def cluster_for(job: Job, workers: int | None) -> Cluster:
-    """--workers, else the job's scheduler, else its LocalCluster size (none: here)."""
+def cluster_for(job: Job, workers: int | None, jobs: Sequence[Job] | None = None) -> Cluster:
+    """--workers, else the job's scheduler, else its LocalCluster size (none: here; `auto`:
+    decided by the work of `jobs`, by default the job itself).
+    """
+    from pipeline.compute.cluster import choose_cluster
+    from pipeline.config import Cluster
+
     if workers is not None:
         return Cluster(workers=workers)
-    if job.cluster.scheduler is not None or job.cluster.scheduler_file is not None:
+    if not job.cluster.is_local:
         return job.cluster
-    return Cluster(workers=job.cluster.workers or 0)
+    return choose_cluster(
+        Cluster(workers=job.cluster.workers or 0), [job] if jobs is None else jobs
+    )
 
 
 def _run_zoom(job: Job, workers: int | None) -> RunSummary:
     """Run a job on the job's scheduler, a LocalCluster of `workers`, or here (workers 0)."""
+    from pipeline.compute import cluster_client, run_job
+
     with (
         cluster_client(cluster_for(job, workers), started=say_cluster_started) as client,
         JobProgress(location_name(job.store), console=console) as progress,

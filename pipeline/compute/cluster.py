@@ -4,23 +4,27 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
-from pipeline.compute.tasks import PRELOAD
-from pipeline.config import Cluster
+from pipeline.cluster_settings import AUTO, Cluster
 from pipeline.errors import RunFailed
 
 if TYPE_CHECKING:
     from distributed import Client, LocalCluster
 
+    from pipeline.config import Job
+
 __all__ = [
     "CONNECT_TIMEOUT_S",
+    "IN_PROCESS_WORK",
     "ClusterUnreachable",
+    "choose_cluster",
     "cluster_client",
     "dashboard_link",
     "local_cluster",
@@ -30,6 +34,12 @@ __all__ = [
 
 # Seconds to wait for a scheduler before giving up (distributed retries refused connections).
 CONNECT_TIMEOUT_S = 10
+# `workers: auto` computes a job in the driver's process up to this much work, in cell-seconds
+# (cells outside the island x t_max). One core integrates 50,000 to 200,000 cell-seconds a
+# second (short horizons are dearer per simulated second), so this is a few seconds of kernel
+# time; a LocalCluster of 2 costs about that to start and to load the kernels in its workers
+# (scripts/bench_startup.py). Pinned by tests/test_cluster_choice.py.
+IN_PROCESS_WORK = 500_000.0
 
 
 class ClusterUnreachable(RunFailed):
@@ -88,9 +98,33 @@ def quiet_dask() -> Iterator[None]:
         logger.setLevel(level)
 
 
+def local_cpus() -> int:
+    """The CPUs this process may run on: one LocalCluster worker each."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def choose_cluster(cluster: Cluster, jobs: Sequence[Job] = ()) -> Cluster:
+    """The cluster settings with `workers: auto` decided for these jobs: in this process
+    (workers 0) when their work together is at most IN_PROCESS_WORK cell-seconds, else one
+    worker per CPU. Any other setting is returned as it is.
+    """
+    if cluster.workers != AUTO:
+        return cluster
+    from pipeline.compute.scheduler import estimate_work
+
+    if jobs and sum(estimate_work(job) for job in jobs) <= IN_PROCESS_WORK:
+        return Cluster(workers=0)
+    return Cluster(workers=local_cpus())
+
+
 def local_cluster(workers: int) -> LocalCluster:
     """A LocalCluster of single-threaded worker processes, its dashboard on a free port."""
     from distributed import LocalCluster
+
+    from pipeline.compute.tasks import PRELOAD
 
     with _spawn_without_main_script(), _children_ignore_interrupts():
         return LocalCluster(
@@ -115,8 +149,11 @@ def cluster_client(
 ) -> Iterator[Client | None]:
     """A dask client for the settings: None (in-process), a LocalCluster's, or a scheduler's.
 
-    `started(workers, seconds)` hears when a LocalCluster is up. Raises ClusterUnreachable.
+    `started(workers, seconds)` hears when a LocalCluster is up; `workers: auto`, not decided
+    for a job (`choose_cluster`), is one worker per CPU. Raises ClusterUnreachable.
     """
+    if cluster.workers == AUTO:
+        cluster = Cluster(workers=local_cpus())
     if cluster.scheduler is None and cluster.scheduler_file is None and cluster.workers == 0:
         yield None
         return
@@ -141,7 +178,7 @@ def cluster_client(
                 yield client
             return
         start = time.perf_counter()
-        workers = cluster.workers or 1
+        workers = int(cluster.workers or 1)
         with local_cluster(workers) as local, Client(local) as client:
             if started is not None:
                 started(workers, time.perf_counter() - start)

@@ -9,15 +9,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-from distributed import Client
 
 import kernels
 from pipeline.compute.scheduler import ProgressReporter, collect
 from pipeline.compute.tasks import TaskFailed
 from pipeline.config import Job
+
+if TYPE_CHECKING:  # distributed is imported where a cluster is used, not to be typed
+    from distributed import Client
 
 __all__ = ["SampleBatch", "SampleResult", "compute_batch", "uncertain_starts"]
 

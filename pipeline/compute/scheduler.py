@@ -12,9 +12,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any, Protocol
-
-from distributed import Client, Future, as_completed, fire_and_forget
+from typing import TYPE_CHECKING, Any, Protocol
 
 import kernels
 from pipeline.compute.extension import check_extension, extend_task, plan_extension
@@ -31,10 +29,16 @@ from pipeline.store.horizons import (
 )
 from pipeline.tiling import TileTask, lost_symmetry, pending_tiles, plan_tasks, plan_tiles
 
+# distributed is imported where a client is used: a job small enough for this process never
+# pays its import (tests/test_startup.py).
+if TYPE_CHECKING:
+    from distributed import Client, Future
+
 __all__ = [
     "ProgressReporter",
     "collect",
     "RunSummary",
+    "estimate_work",
     "extend_job",
     "plan_job",
     "run_job",
@@ -135,6 +139,8 @@ def collect(
     The first task that raised ends it as `failure` naming the task (credentials redacted from
     its message); any exit, Ctrl-C included, cancels what is left.
     """
+    from distributed import as_completed
+
     results = []
     try:
         for future in as_completed(futures):
@@ -158,6 +164,15 @@ def plan_job(job: Job) -> tuple[int, int, list[TileTask]]:
     done = done_tiles(job_store(job), plan)
     skip = skip_mask(job, job_metrics(job))
     return len(plan), len(done), plan_tasks(job.grid, pending_tiles(plan, done), skip)
+
+
+def estimate_work(job: Job) -> float:
+    """The job's integration work in cell-seconds: its cells outside the energy island (from
+    the strided sample of the tile plan) times t_max. What `workers: auto` sizes a job by.
+    """
+    skip = skip_mask(job, job_metrics(job))
+    tasks = plan_tasks(job.grid, plan_tiles(job.grid), skip)
+    return sum(task.cost for task in tasks) * job.flip.t_max
 
 
 def run_job(
@@ -266,6 +281,8 @@ def submit_job(job: Job, client: Client, scheduler: str) -> int:
                 "key_prefix": task_key_prefix(job),
             },
         )
+    from distributed import fire_and_forget
+
     futures = client.map(
         compute_task, tasks, job=job, key=[_task_key(job, task) for task in tasks], pure=False
     )

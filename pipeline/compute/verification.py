@@ -12,11 +12,10 @@ import hashlib
 import random
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import zarr
-from distributed import Client
 
 from pipeline.compute.cluster import tasks_on_scheduler
 from pipeline.compute.scheduler import ProgressReporter, collect, run_tasks
@@ -38,6 +37,9 @@ from pipeline.store import (
 )
 from pipeline.store.layout import COORDINATES, is_checksummed, present_arrays
 from pipeline.tiling import Tile, axis_centres, plan_tasks, plan_tiles, tile_centres
+
+if TYPE_CHECKING:  # distributed is imported where a cluster is used, not to be typed
+    from distributed import Client
 
 __all__ = [
     "TileCheck",
