@@ -77,6 +77,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
 
 
@@ -122,6 +123,21 @@ def _with_exit_status(command: Callable[..., Any]) -> Callable[..., Any]:
     return run
 
 
+def _summary(command: Callable[..., Any]) -> str:
+    # The command list shows the docstring's whole first paragraph, wrapped, rather than
+    # click's first 45 characters and "..." (tests/test_cli.py::test_help_...).
+    paragraph = (command.__doc__ or "").strip().split("\n\n")[0]
+    return " ".join(paragraph.split())
+
+
+def _name_arguments(command: Any) -> None:
+    # STORE and CONFIGS in usage lines and argument lists, as command-line users read them.
+    for sub in getattr(command, "commands", {}).values():
+        for param in sub.params:
+            if param.param_type_name == "argument" and param.metavar is None:
+                param.metavar = param.name.upper()
+
+
 @contextlib.contextmanager
 def _signals_interrupt() -> Iterator[None]:
     """SIGINT and SIGTERM raise Interrupted in the driver, so both stop a run the same way."""
@@ -155,7 +171,9 @@ for module in (
     dimension,
 ):
     for command, example in module.COMMANDS:
-        app.command(epilog=f"Example:  {example}")(_with_exit_status(command))
+        app.command(epilog=f"Example:  {example}", short_help=_summary(command))(
+            _with_exit_status(command)
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -163,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     command = typer.main.get_command(app)
+    _name_arguments(command)
     try:
         with _signals_interrupt():
             result = command.main(args=argv, prog_name="dpfractal", standalone_mode=False)

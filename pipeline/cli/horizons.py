@@ -39,6 +39,10 @@ def extend(
 
     An interrupted extension is finished by running this again or by `dpfractal resume`.
     """
+    if not target.endswith(_CONFIG_SUFFIXES):
+        if t_max is None:
+            raise UserError(f"give the new horizon: dpfractal extend {target} --t-max SECONDS")
+        whether_a_store(target)  # before zarr and the kernels load
     import kernels
     from pipeline.compute import check_extension, cluster_client, extend_job
     from pipeline.compute.cluster import choose_cluster
@@ -53,9 +57,6 @@ def extend(
                 update={"flip": wanted.flip.model_copy(update={"t_max": t_max})}
             )
     else:
-        if t_max is None:
-            raise UserError(f"give the new horizon: dpfractal extend {target} --t-max SECONDS")
-        whether_a_store(target)
         stored = saved_job(target)
         wanted = stored.model_copy(update={"flip": stored.flip.model_copy(update={"t_max": t_max})})
     check_extension(stored, wanted, kernels.KERNEL_VERSION)  # before a cluster starts

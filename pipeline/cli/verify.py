@@ -55,15 +55,15 @@ def verify(
 
     Exit status 3 when damage is found (and not repaired).
     """
+    if not 0.0 <= recompute <= 1.0:
+        raise CommandError(f"--recompute: expected a fraction in [0, 1], got {recompute}")
+    whether_a_store(store)
     import kernels
     from pipeline.compute import cluster_client, repair_tiles, verify_job
     from pipeline.config import Cluster
     from pipeline.store import check_store, job_store, saved_job
     from pipeline.store.horizons import extension_under_way
 
-    if not 0.0 <= recompute <= 1.0:
-        raise CommandError(f"--recompute: expected a fraction in [0, 1], got {recompute}")
-    whether_a_store(store)
     job = saved_job(store)
     under_way = extension_under_way(job_store(job))
     if under_way is not None:
