@@ -7,6 +7,7 @@ from types import TracebackType
 
 import rich.progress
 from rich.console import Console
+from rich.table import Column
 from rich.text import Text
 
 __all__ = ["JobProgress", "console", "step_bar"]
@@ -18,7 +19,31 @@ console = Console(highlight=False, soft_wrap=True)
 class _PointsPerSecond(rich.progress.ProgressColumn):
     def render(self, task: rich.progress.Task) -> Text:
         rate = task.fields.get("rate")
-        return Text(f"{rate:,.0f} points/s" if rate else "– points/s", style="progress.data.speed")
+        return Text(
+            f"{_short(rate)} points/s" if rate else "– points/s", style="progress.data.speed"
+        )
+
+
+def _short(number: float) -> str:
+    # 4.35 M rather than 4,352,061: the bar's line must fit 80 columns.
+    for limit, suffix in ((1e9, " G"), (1e6, " M"), (1e3, " k")):
+        if number >= limit:
+            return f"{number / limit:.3g}{suffix}"
+    return f"{number:.3g}"
+
+
+def _fixed(text: str) -> rich.progress.TextColumn:
+    # A column that is never wrapped onto a second line.
+    return rich.progress.TextColumn(text, table_column=Column(no_wrap=True))
+
+
+def _label() -> rich.progress.TextColumn:
+    # A long store name is cut with "…" rather than pushing the bar onto two lines
+    # (tests/test_cli.py::test_progress_bars_fit_an_80_column_terminal).
+    return rich.progress.TextColumn(
+        "[bold]{task.description}",
+        table_column=Column(no_wrap=True, overflow="ellipsis", max_width=22),
+    )
 
 
 class JobProgress:
@@ -34,16 +59,18 @@ class JobProgress:
             raise ValueError(f"count: 'tasks' or 'cells', got {count!r}")
         self._by_cells = count == "cells"
         self._bar = rich.progress.Progress(
-            rich.progress.TextColumn("[bold]{task.description}"),
-            rich.progress.BarColumn(),
-            rich.progress.MofNCompleteColumn(),
-            rich.progress.TextColumn(count),
-            _PointsPerSecond(),
-            rich.progress.TimeElapsedColumn(),
-            rich.progress.TextColumn("ETA"),
-            rich.progress.TimeRemainingColumn(),
+            _label(),
+            # The bar takes what the other columns leave of the terminal's width.
+            rich.progress.BarColumn(bar_width=None),
+            rich.progress.MofNCompleteColumn(table_column=Column(no_wrap=True)),
+            _fixed(count),
+            _PointsPerSecond(table_column=Column(no_wrap=True)),
+            # No elapsed time: the report after the bar says how long the run took.
+            _fixed("ETA"),
+            rich.progress.TimeRemainingColumn(table_column=Column(no_wrap=True)),
             console=console,
             transient=False,
+            expand=True,
         )
         self._task_id = self._bar.add_task(label, total=None, rate=0.0)
         self._points = 0
@@ -71,14 +98,16 @@ class JobProgress:
         self._bar.update(self._task_id, advance=points if self._by_cells else 1, rate=rate)
 
 
-def step_bar() -> rich.progress.Progress:
+def step_bar(on: Console | None = None) -> rich.progress.Progress:
     """A transient bar for picture work (frames, levels, tiles), shown only on a terminal."""
+    on = console if on is None else on
     return rich.progress.Progress(
-        rich.progress.TextColumn("{task.description}"),
-        rich.progress.BarColumn(),
-        rich.progress.MofNCompleteColumn(),
-        rich.progress.TimeElapsedColumn(),
-        console=console,
+        _label(),
+        rich.progress.BarColumn(bar_width=None),
+        rich.progress.MofNCompleteColumn(table_column=Column(no_wrap=True)),
+        rich.progress.TimeElapsedColumn(table_column=Column(no_wrap=True)),
+        console=on,
         transient=True,
-        disable=not console.is_terminal,
+        disable=not on.is_terminal,
+        expand=True,
     )
