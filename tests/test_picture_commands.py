@@ -237,3 +237,19 @@ def test_a_programming_error_keeps_its_traceback(
     monkeypatch.setattr(picture_commands, "open_store_map", broken)
     with pytest.raises(ValueError, match="a bug"):
         main(["render", str(store), "--out", str(tmp_path)])
+
+
+def test_render_says_once_which_sizes_the_map_is_too_small_for(store: Path, tmp_path: Path) -> None:
+    # The defaults (512, 1024 and 2048 px) on a map 40 cells across: one line, not one a size.
+    result = invoke("render", store, "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    skipped = [line for line in result.output.splitlines() if "not drawn" in line]
+    assert skipped == [
+        "sizes 512, 1024 and 2048 px not drawn: the view is only 40 cells across; "
+        "the native image (40 px) shows every cell"
+    ]
+    assert sorted(path.name for path in tmp_path.glob("map-log-*.png")) == ["map-log-40x32.png"]
+    result = invoke("render", store, "--out", tmp_path, "--no-native", "--size", 64, "--size", 8)
+    assert "size 64 px not drawn: the view is only 40 cells across; --native draws one pixel " in (
+        result.output.replace("\n", " ")
+    )

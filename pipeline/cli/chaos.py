@@ -46,6 +46,7 @@ def write_metric_renders(
     label: str | None = None,
 ) -> None:
     """Render one stored chaos metric (window or whole map) at the sizes asked for, plus its key."""
+    from pipeline.cli.pictures import say_sizes_skipped
     from pipeline.pictures import Frame, cells_window, fit_size, window_cells, write_png
     from pipeline.pictures.metric_maps import (
         METRIC_NAMES,
@@ -70,6 +71,7 @@ def write_metric_renders(
     shown = array.where(array >= 0) if metric == "flips" else array
     shape = array.shape
     frames = [Frame(window, *fit_size(shape, s)) for s in sizes if s < max(shape)]
+    say_sizes_skipped(sizes, max(shape), native)
     if native:
         frames.append(Frame(window, *fit_size(shape, None)))
     frames = list(dict.fromkeys(frames))

@@ -36,9 +36,26 @@ if TYPE_CHECKING:
 
     from pipeline.pictures import ColourScale, MapInfo, Window
 
-__all__ = ["COMMANDS", "write_renders"]
+__all__ = ["COMMANDS", "say_sizes_skipped", "write_renders"]
 
 DEFAULT_SIZES = [512, 1024, 2048]
+
+
+def say_sizes_skipped(sizes: list[int], across: int, native: bool) -> None:
+    """One line for the sizes (px) not drawn because the view has no more than `across` cells
+    along its longer side: an image that large would only repeat cells.
+    """
+    skipped = sorted({size for size in sizes if size >= across})
+    if not skipped:
+        return
+    listed = ", ".join(map(str, skipped[:-1])) + " and " if len(skipped) > 1 else ""
+    which = f"{'sizes' if len(skipped) > 1 else 'size'} {listed}{skipped[-1]} px"
+    instead = (
+        f"the native image ({across} px) shows every cell"
+        if native
+        else "--native draws one pixel per cell"
+    )
+    console.print(f"{which} not drawn: the view is only {across} cells across; {instead}")
 
 
 def window_from_options(theta1: tuple[str, str], theta2: tuple[str, str]) -> Window:
@@ -143,8 +160,7 @@ def write_renders(
     window = cells_window(cells) if window is not None else info.extent
     shape = cells["flip_time"].shape
     frames = [Frame(window, *fit_size(shape, s)) for s in sizes if s < max(shape)]
-    for skipped in sorted({s for s in sizes if s >= max(shape)}):
-        console.print(f"size {skipped}: not below the {max(shape)} cells in view; see native")
+    say_sizes_skipped(sizes, max(shape), native)
     if native:
         frames.append(Frame(window, *fit_size(shape, None)))
     frames = list(dict.fromkeys(frames))  # sizes that round alike are made once
