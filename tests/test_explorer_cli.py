@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import signal
+import subprocess
+import sys
 import urllib.request
 from pathlib import Path
 
@@ -118,3 +121,28 @@ def test_the_explorer_reads_a_store_on_s3_as_a_local_one(s3, store: Path) -> Non
     )
     assert remote.cell(1.0, 1.2) == local.cell(1.0, 1.2)
     assert not remote.changed() and remote.pending_fraction() == 0.0
+
+
+@pytest.mark.parametrize(("number", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_stops_the_explorer_quietly(store: Path, number: int, status: int) -> None:
+    # The real console script, as a service manager or a terminal stops it.
+    command = [str(Path(sys.executable).with_name("dpfractal")), "explore", str(store)]
+    server = subprocess.Popen(
+        [*command, "--no-browser", "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert server.stdout is not None
+        line = server.stdout.readline()  # blocks until the server is up (or has died)
+        assert line.startswith("explorer at http://127.0.0.1:"), line + server.stderr.read()
+        url = line.split()[2]
+        with urllib.request.urlopen(url, timeout=60) as page:
+            assert page.status == 200
+        server.send_signal(number)
+        out, err = server.communicate(timeout=60)
+    finally:
+        server.kill()
+    assert server.returncode == status
+    assert err == ""

@@ -94,7 +94,7 @@ def test_a_missing_store_is_refused_before_zarr_loads(tmp_path: Path, command: s
     missing = tmp_path / "nothing.zarr"
     probe = _probe([command, str(missing), *(["--t-max", "9"] if command == "extend" else [])])
     assert probe["status"] == 2
-    assert probe["err"] == f"error: {missing} is not a dpfractal store (no zarr.json)\n"
+    assert probe["err"] == f"error: {missing}: no such store\n"
     assert probe["loaded"] == []
 
 

@@ -9,6 +9,7 @@ import typer
 from pipeline.cli.options import CommandError, StoreArg, store_option
 from pipeline.cli.progress import console
 from pipeline.cli.stores import reads_store
+from pipeline.errors import Interrupted
 
 __all__ = ["COMMANDS", "explore"]
 
@@ -27,7 +28,7 @@ def explore(
 ) -> None:
     """Pan and zoom the map in a browser, hover for a cell's values, click for its pendulum.
 
-    Serves a Bokeh app on 127.0.0.1 until Ctrl-C; it needs nothing from the network.
+    Serves a Bokeh app on 127.0.0.1 until Ctrl-C or SIGTERM; it needs nothing from the network.
     """
     from pipeline.explorer import serve_explorer
 
@@ -42,9 +43,14 @@ def explore(
     def started(url: str) -> None:
         console.print(f"explorer at {url}  (Ctrl-C stops it)")
 
-    serve_explorer(
-        location, port=port, open_browser=browser, refresh_s=refresh, started=started, size=size
-    )
+    try:
+        serve_explorer(
+            location, port=port, open_browser=browser, refresh_s=refresh, started=started, size=size
+        )
+    except Interrupted as exc:
+        # SIGTERM or Ctrl-C is how a server is stopped: no error line, the usual 128 + signal
+        # (tests/test_explorer_cli.py::test_sigterm_stops_the_explorer_quietly).
+        raise typer.Exit(128 + exc.signal_number) from None
 
 
 COMMANDS = [(explore, "dpfractal explore out/seed-10M.zarr --port 5006")]

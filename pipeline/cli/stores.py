@@ -26,14 +26,14 @@ __all__ = [
 
 
 def whether_a_store(text: str) -> None:
-    """CommandError for a local path that holds no store, before zarr and numba are imported.
+    """CommandError for a local path with nothing at it, before zarr and numba are imported.
 
-    The message is the one `pipeline.store` gives for it; a mistyped path answers at once
-    (tests/test_startup.py). URLs are left to the store code, which must ask the service.
+    The message is the picture code's for it (`pictures.open_map`); a mistyped path answers at
+    once (tests/test_startup.py). Anything that exists, and URLs, are left to the store code.
     """
     location = store_option(str(text), "STORE")
-    if isinstance(location, Path) and not (location / "zarr.json").is_file():
-        raise CommandError(f"{location} is not a dpfractal store (no zarr.json)")
+    if isinstance(location, Path) and not location.exists():
+        raise CommandError(f"{location}: no such store")
 
 
 def reads_store(command: Callable[..., None]) -> Callable[..., None]:
