@@ -116,8 +116,9 @@ def test_second_driver_refused(write_config, capsys: pytest.CaptureFixture[str])
         (["run"], "Missing argument"),
         (["frobnicate"], "No such command"),
         (["run", "missing.yaml"], "cannot read the config"),
-        (["status", "nowhere.zarr"], "not a dpfractal store"),
-        (["resume", "nowhere.zarr"], "not a dpfractal store"),
+        (["status", "nowhere.zarr"], "nowhere.zarr: no such store"),
+        (["resume", "nowhere.zarr"], "nowhere.zarr: no such store"),
+        (["status", "."], "not a dpfractal store (no zarr.json)"),
         (["run", "a.yaml", "--workers", "-1"], "--workers"),
     ],
 )

@@ -54,7 +54,10 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     from pipeline.tiling import lost_symmetry
 
     fresh = {job.store: check_store(job, kernels.KERNEL_VERSION) for job in jobs}
-    cluster = choose_cluster(cluster, jobs)  # `workers: auto`: here, or a LocalCluster
+    chosen = choose_cluster(cluster, jobs)  # `workers: auto`: here, or a LocalCluster
+    if chosen != cluster and chosen.workers == 0:
+        console.print("workers: auto: a small job, computed in this process")
+    cluster = chosen
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
         say_dashboard(client)
