@@ -51,12 +51,16 @@ def test_the_wheel_holds_every_sub_package(tmp_path: Path) -> None:
     assert "dpfractal = pipeline.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
 
 
-def _requirements(extra: str | None = None) -> dict[str, Requirement]:
-    """pyproject.toml's requirements by name: of one extra, or all of them."""
+def _listed(extra: str | None = None) -> list[Requirement]:
+    """pyproject.toml's requirements: of one extra, or all of them."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     extras = project["optional-dependencies"]
     listed = extras[extra] if extra else [*project["dependencies"], *sum(extras.values(), [])]
-    return {canonicalize_name(req.name): req for req in map(Requirement, listed)}
+    return [Requirement(line) for line in listed]
+
+
+def _requirements(extra: str | None = None) -> dict[str, Requirement]:
+    return {canonicalize_name(req.name): req for req in _listed(extra)}
 
 
 def test_the_aws_bounds_match_the_botocore_window_of_aiobotocore() -> None:
@@ -71,7 +75,10 @@ def test_the_aws_bounds_match_the_botocore_window_of_aiobotocore() -> None:
         for line in metadata.requires("aiobotocore") or []
         if canonicalize_name(Requirement(line).name) == "botocore" and "extra" not in line
     ]
-    assert ours["botocore"].specifier == theirs.specifier
+    # Every mention of botocore (the `s3` and `test` extras) says the same.
+    for req in _listed():
+        if canonicalize_name(req.name) == "botocore":
+            assert req.specifier == theirs.specifier
     # boto3 X.Y.Z needs botocore >= X.Y.Z of the same minor release: the same window.
     assert ours["boto3"].specifier == theirs.specifier
     for name in ("boto3", "botocore"):
