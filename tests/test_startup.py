@@ -20,8 +20,19 @@ from conftest import tiny_config
 
 ROOT = Path(__file__).resolve().parents[1]
 # What a command that only answers must not load (STYLE.md, "Start-up is part of the
-# interface"); numpy and pydantic are light enough to read a config with.
-HEAVY = ("dask", "distributed", "zarr", "numba", "datashader", "bokeh", "xarray", "matplotlib")
+# interface"), and rich: typer writes help and the error line writes itself without it.
+# numpy and pydantic are light enough to read a config with.
+HEAVY = (
+    "dask",
+    "distributed",
+    "zarr",
+    "numba",
+    "datashader",
+    "bokeh",
+    "xarray",
+    "matplotlib",
+    "rich",
+)
 
 _PROBE = """
 import contextlib, io, json, sys

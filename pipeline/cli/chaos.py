@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from pipeline.cli.options import CommandError, OutOpt, StoreArg
-from pipeline.cli.progress import console, step_bar
+from pipeline.cli.progress import step_bar, terminal
 from pipeline.cli.stores import default_out, open_store_map, reads_store, stem
 from pipeline.locations import Location
 
@@ -84,11 +84,11 @@ def write_metric_renders(
             name = f"{stem(store)}{tag}-{metric}-{frame.width}x{frame.height}.png"
             path = write_png(rgba, folder / name)
             progress.advance(task)
-            console.print(f"wrote {path}")
+            terminal().print(f"wrote {path}")
     key = write_metric_key(scale, folder / f"{stem(store)}-legend-{metric}.png")
-    console.print(f"wrote {key}")
+    terminal().print(f"wrote {key}")
     pending = float(shown.isnull().mean())
-    console.print(f"{pending:.2%} of the cells in view are not computed yet (shown grey)")
+    terminal().print(f"{pending:.2%} of the cells in view are not computed yet (shown grey)")
 
 
 def _start_of(values: np.ndarray, rows: np.ndarray, cols: np.ndarray, target: float) -> int:
@@ -156,27 +156,27 @@ def buds(
         )  # fmt: skip
     q = "/".join(f"{int(100 * p)}" for p in QUANTILES)
     for b in report.buds:
-        console.print(
+        terminal().print(
             f"bud {b.label} at θ = ({b.centre[0]:+.3f}, {b.centre[1]:+.3f}): {len(b.rows)} cells, "
             f"{b.area:.4f} rad² ({b.fraction:.3%} of the map); regular (MEGNO < "
             f"{REGULAR_MEGNO:g}): {b.regular:.1%}; MEGNO q{q}: {_fmt(b.megno)}; "
             f"λ (1/s) q{q}: {_fmt(b.lyapunov)}"
         )
     if (e := report.edge) is not None:
-        console.print(
+        terminal().print(
             f"island edge (other no-flip regions): {len(e.rows)} cells, {e.area:.4f} rad² "
             f"({e.fraction:.3%}); regular: {e.regular:.1%}; MEGNO q{q}: {_fmt(e.megno)}; "
             f"λ (1/s) q{q}: {_fmt(e.lyapunov)}"
         )
-    console.print(
+    terminal().print(
         f"chaotic sea (cells that flip): {report.sea_cells} cells; regular: "
         f"{report.sea_regular:.1%}; MEGNO q{q}: {_fmt(report.sea_megno)}; "
         f"λ (1/s) q{q}: {_fmt(report.sea_lyapunov)}"
     )
-    console.print(f"{report.dropped} smaller no-flip regions (< {min_cells} cells) left out")
+    terminal().print(f"{report.dropped} smaller no-flip regions (< {min_cells} cells) left out")
     summary = folder / f"{stem(store)}-buds.json"
     summary.write_text(json.dumps(_as_json(report, starts), indent=1))
-    console.print(f"wrote {figure}\nwrote {summary}")
+    terminal().print(f"wrote {figure}\nwrote {summary}")
 
 
 def _fmt(values: tuple[float, ...]) -> str:

@@ -15,7 +15,7 @@ import typer
 
 from pipeline.cli.jobs import cluster_settings
 from pipeline.cli.options import CommandError, OutOpt, SchedulerOpt, StoreArg, WorkersOpt
-from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.progress import JobProgress, terminal
 from pipeline.cli.reports import say_cluster_started
 from pipeline.cli.stores import default_out, open_store_map, reads_store, stem
 
@@ -86,7 +86,7 @@ def dimension(
     job = info.job
     epsilons = np.geomspace(eps_max, eps_min, steps)
     name = window or "whole map"
-    console.print(f"{stem(store)}, {name}: θ1 {area.theta1[0]:.4g}..{area.theta1[1]:.4g}, "
+    terminal().print(f"{stem(store)}, {name}: θ1 {area.theta1[0]:.4g}..{area.theta1[1]:.4g}, "
                   f"θ2 {area.theta2[0]:.4g}..{area.theta2[1]:.4g} rad; {cells.shape[1]} x "
                   f"{cells.shape[0]} stored cells")  # fmt: skip
 
@@ -95,22 +95,22 @@ def dimension(
     entropies = _entropies(cells, info.t_max, box)
     starts = uncertainty_starts((area.theta1, area.theta2), epsilons, samples, seed)
     with cluster_client(cluster_settings(job, scheduler, workers), say_cluster_started) as client:
-        with JobProgress(f"f(ε) {name}", console=console) as progress:
+        with JobProgress(f"f(ε) {name}") as progress:
             table = uncertain_starts(job, starts, client, progress)
     fit = fit_uncertainty(epsilons, table, seed=seed)
     measured = zip(fit.epsilons, fit.fractions, strict=True)
-    console.print("f(ε): " + ", ".join(f"{e:.2g}: {f:.4g}" for e, f in measured))
-    console.print(f"power law f ~ ε^α: α = {fit.alpha:.3f} ± {fit.alpha_error:.3f}, "
+    terminal().print("f(ε): " + ", ".join(f"{e:.2g}: {f:.4g}" for e, f in measured))
+    terminal().print(f"power law f ~ ε^α: α = {fit.alpha:.3f} ± {fit.alpha_error:.3f}, "
                   f"D = 2 − α = {fit.dimension:.3f} ± {fit.alpha_error:.3f}")  # fmt: skip
-    console.print(f"fat fractal f = f₀ + A ε^β: f₀ = {fit.f0:.3g} ± {fit.f0_error:.2g} "
+    terminal().print(f"fat fractal f = f₀ + A ε^β: f₀ = {fit.f0:.3g} ± {fit.f0_error:.2g} "
                   f"({fit.f0_significance:.1f} σ), A = {fit.amplitude:.3g}, "
                   f"β = {fit.beta:.3f} ± {fit.beta_error:.3f}")  # fmt: skip
     local = ", ".join(f"{e:.2g}: {a:.2f}" for e, a in zip(fit.epsilons[1:], fit.local_alpha,
                                                            strict=False))  # fmt: skip
-    console.print(f"local α (slope over two steps of ε, at its middle ε): {local}")
-    console.print(f"f₀ ≤ {fit.f0_bound:.3g} (95 %, from f at the smallest ε alone)")
+    terminal().print(f"local α (slope over two steps of ε, at its middle ε): {local}")
+    terminal().print(f"f₀ ≤ {fit.f0_bound:.3g} (95 %, from f at the smallest ε alone)")
     fat = fit.f0_significance > 3
-    console.print("f₀ > 0 at 3 σ: " + ("yes, a fat fractal" if fat else "no, not at this ε"))
+    terminal().print("f₀ > 0 at 3 σ: " + ("yes, a fat fractal" if fat else "no, not at this ε"))
     folder = default_out(store, out)
     tag = f"{stem(store)}-dimension" + (f"-{window}" if window else "")
     plot = plot_uncertainty(fit, folder / f"{tag}.png", f"{stem(store)}, {name}: {samples} starts")
@@ -128,23 +128,23 @@ def dimension(
     }  # fmt: skip
     record = Path(plot).with_suffix(".json")
     record.write_text(json.dumps(summary, indent=1, default=_plain))
-    console.print(f"wrote {plot}\nwrote {record}")
+    terminal().print(f"wrote {plot}\nwrote {record}")
 
 
 def _box_count(flips: np.ndarray) -> BoxCount | None:
     from pipeline.experiments import box_count
 
-    console.print("box counting of the flip/no-flip boundary (box side in cells: boxes on it):")
+    terminal().print("box counting of the flip/no-flip boundary (box side in cells: boxes on it):")
     try:
         counted = box_count(flips)
     except ValueError as exc:  # too few cells, or one outcome only: nothing to count
-        console.print(f"  not measured: {exc}")
+        terminal().print(f"  not measured: {exc}")
         return None
     pairs = zip(counted.sizes, counted.mixed, strict=True)
-    console.print("  " + ", ".join(f"{size}: {n}" for size, n in pairs))
+    terminal().print("  " + ", ".join(f"{size}: {n}" for size, n in pairs))
     slopes = ", ".join(f"{d:.3f}" for d in counted.local)
-    console.print(f"  local dimension between sizes: {slopes}")
-    console.print(f"  D_box = {counted.dimension:.3f} ± {counted.dimension_error:.3f}")
+    terminal().print(f"  local dimension between sizes: {slopes}")
+    terminal().print(f"  D_box = {counted.dimension:.3f} ± {counted.dimension_error:.3f}")
     return counted
 
 
@@ -162,10 +162,10 @@ def _entropies(cells: np.ndarray, t_max: float, box: int) -> dict[str, BasinEntr
         try:
             found[label] = entropy = basin_entropy(labels, box)
         except ValueError as exc:
-            console.print(f"basin entropy, {label}: not measured: {exc}")
+            terminal().print(f"basin entropy, {label}: not measured: {exc}")
             continue
         verdict = "fractal (S_bb > ln 2)" if entropy.fractal_by_criterion else "S_bb <= ln 2"
-        console.print(f"basin entropy, {label} ({entropy.classes} classes, {box}x{box} boxes): "
+        terminal().print(f"basin entropy, {label} ({entropy.classes} classes, {box}x{box} boxes): "
                       f"S_b = {entropy.s_b:.4f}, S_bb = {entropy.s_bb:.4f}: {verdict}")  # fmt: skip
     return found
 

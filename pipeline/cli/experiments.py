@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from pipeline.cli.options import CommandError, FormatOpt, FpsOpt, check_video
-from pipeline.cli.progress import console
+from pipeline.cli.progress import terminal
 
 if TYPE_CHECKING:
     import kernels
@@ -49,8 +49,8 @@ def energetics(
     if pendulum not in ("second", "first", "either"):
         raise CommandError(f"--pendulum: expected second, first or either, got {pendulum!r}")
     path = plot_energetics(physics, out / f"energetics-{model}-{pendulum}.png", pendulum)
-    console.print(f"island boundary: {island_equation(physics, pendulum)}")
-    console.print(f"wrote {path}")
+    terminal().print(f"island boundary: {island_equation(physics, pendulum)}")
+    terminal().print(f"wrote {path}")
 
 
 def perturbation(
@@ -85,12 +85,12 @@ def perturbation(
         images = swing_frames(physics, epsilon, t_end, frames)
         gif = write_mp4(images, out / f"perturbation-{tag}.mp4", fps)
     unit = physics.time_unit()
-    console.print(
+    terminal().print(
         f"Lyapunov estimate: λ = {divergence.growth_rate:.3g} /s "
         f"({divergence.growth_rate * unit:.3g} per √(l/g)), fitted over "
         f"t = {divergence.fit_window[0]:.2f} to {divergence.fit_window[1]:.2f} s"
     )
-    console.print(f"wrote {plot}\nwrote {gif}")
+    terminal().print(f"wrote {plot}\nwrote {gif}")
 
 
 # (command, an example for its --help), registered by cli/app.py.

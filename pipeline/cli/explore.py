@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 
 from pipeline.cli.options import CommandError, StoreArg, store_option
-from pipeline.cli.progress import console
+from pipeline.cli.progress import terminal
 from pipeline.cli.stores import reads_store
 from pipeline.errors import Interrupted
 
@@ -41,7 +41,7 @@ def explore(
     location = store_option(str(store), "STORE")
 
     def started(url: str) -> None:
-        console.print(f"explorer at {url}  (Ctrl-C stops it)")
+        terminal().print(f"explorer at {url}  (Ctrl-C stops it)")
 
     try:
         serve_explorer(

@@ -8,7 +8,7 @@ import typer
 
 from pipeline.cli.jobs import cluster_settings
 from pipeline.cli.options import SchedulerOpt, WorkersOpt
-from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.progress import JobProgress
 from pipeline.cli.reports import report, say_cluster_started
 from pipeline.cli.stores import whether_a_store
 from pipeline.errors import Interrupted, UserError
@@ -66,7 +66,7 @@ def extend(
     with cluster_client(cluster, started=say_cluster_started) as client:
         label = f"{location_name(stored.store)} to {wanted.flip.t_max:g} s"
         try:
-            with JobProgress(label, console=console, count="cells") as progress:
+            with JobProgress(label, count="cells") as progress:
                 summary = extend_job(stored, wanted, client, progress)
         except Interrupted as exc:
             exc.store = str(stored.store)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from pipeline.cli.options import SchedulerOpt, WorkersOpt, store_option
-from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.progress import JobProgress, terminal
 from pipeline.cli.reports import print_report, report, say_cluster_started, say_dashboard
 from pipeline.cli.stores import whether_a_store
 
@@ -56,7 +56,7 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     fresh = {job.store: check_store(job, kernels.KERNEL_VERSION) for job in jobs}
     chosen = choose_cluster(cluster, jobs)  # `workers: auto`: here, or a LocalCluster
     if chosen != cluster and chosen.workers == 0:
-        console.print("workers: auto: a small job, computed in this process")
+        terminal().print("workers: auto: a small job, computed in this process")
     cluster = chosen
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
@@ -64,7 +64,7 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
         for job in jobs:
             note = lost_symmetry(job.grid)
             if note is not None:
-                console.print(f"note: {location_name(job.store)}: {note}")
+                terminal().print(f"note: {location_name(job.store)}: {note}")
             try:
                 if repair and not fresh[job.store]:  # a store to create has nothing to repair
                     _mark_damage_pending(job, client)
@@ -72,7 +72,7 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
                 extending = not fresh[job.store] and extension_under_way(job_store(job))
                 count = "cells" if extending else "tasks"
                 label = location_name(job.store)
-                with JobProgress(label, console=console, count=count) as progress:
+                with JobProgress(label, count=count) as progress:
                     summaries.append(run_job(job, client, progress))
             except Interrupted as exc:
                 exc.store = str(job.store)
@@ -89,7 +89,7 @@ def _mark_damage_pending(job: Job, client: Client | None) -> None:
     from pipeline.locations import location_name
     from pipeline.store import job_store, lock_store
 
-    with JobProgress(f"verify {location_name(job.store)}", console=console) as progress:
+    with JobProgress(f"verify {location_name(job.store)}") as progress:
         found = verify_job(job, client, progress)
     print_report(found, job.store)
     with lock_store(job_store(job)):
@@ -158,19 +158,19 @@ def status(
     else:
         state = _without_driver(job)
     when = "never" if advanced is None else f"{advanced:%Y-%m-%d %H:%M:%S} ({ago:.0f} s ago)"
-    console.print(f"store: {job.store}")
-    console.print(
+    terminal().print(f"store: {job.store}")
+    terminal().print(
         f"job: {n_cols} x {n_rows} cells, {job.flip.pendulum} pendulum, t_max {job.flip.t_max} s,"
         f" hash {job.result_hash()[:12]}"
     )
-    console.print(f"tiles: {len(done)} / {len(plan)} done ({len(done) / len(plan):.1%})")
-    console.print(
+    terminal().print(f"tiles: {len(done)} / {len(plan)} done ({len(done) / len(plan):.1%})")
+    terminal().print(
         f"points: {points_done:,} / {points_total:,} done ({points_done / points_total:.1%})"
     )
-    console.print(f"state: {state}")
-    console.print(f"horizon: {_horizon(job)}")
-    console.print(f"last advanced: {when}")
-    console.print(f"verified: {_verified(job, advanced)}")
+    terminal().print(f"state: {state}")
+    terminal().print(f"horizon: {_horizon(job)}")
+    terminal().print(f"last advanced: {when}")
+    terminal().print(f"verified: {_verified(job, advanced)}")
 
 
 def _horizon(job: Job) -> str:
@@ -247,7 +247,7 @@ def submit(
     with cluster_client(Cluster(scheduler=scheduler)) as client:
         assert client is not None  # a scheduler address always gives a client
         count = submit_job(job, client, scheduler)
-    console.print(
+    terminal().print(
         f"submitted {count} tasks for {job.store}; follow with: dpfractal status {job.store}"
     )
 

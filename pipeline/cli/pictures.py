@@ -25,7 +25,7 @@ from pipeline.cli.options import (
     check_certainty,
     check_video,
 )
-from pipeline.cli.progress import console, step_bar
+from pipeline.cli.progress import step_bar, terminal
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store, stem
 from pipeline.locations import Location
 
@@ -55,7 +55,7 @@ def say_sizes_skipped(sizes: list[int], across: int, native: bool) -> None:
         if native
         else "--native draws one pixel per cell"
     )
-    console.print(f"{which} not drawn: the view is only {across} cells across; {instead}")
+    terminal().print(f"{which} not drawn: the view is only {across} cells across; {instead}")
 
 
 def window_from_options(theta1: tuple[str, str], theta2: tuple[str, str]) -> Window:
@@ -176,12 +176,12 @@ def write_renders(
             name = f"{base}{tag}-{scale.scheme}-{frame.width}x{frame.height}.png"
             path = write_png(picture.rgba, folder / name)
             progress.advance(task)
-            console.print(f"wrote {path}  ({picture.pending_pixels:.1%} of pixels not computed)")
+            terminal().print(f"wrote {path}  ({picture.pending_pixels:.1%} of pixels not computed)")
     legend = write_legend(scale, info.t_max, folder / f"{base}-legend-{scale.scheme}.png")
-    console.print(f"wrote {legend}")
+    terminal().print(f"wrote {legend}")
     # Level 0 is in memory when a frame needed it: this reads nothing more then.
     pending = float(window_cells(levels[0], window)["flip_time"].isnull().mean())
-    console.print(f"{pending:.2%} of the cells in view are not computed yet (shown grey)")
+    terminal().print(f"{pending:.2%} of the cells in view are not computed yet (shown grey)")
 
 
 def _choose_window(
@@ -226,7 +226,7 @@ def pyramid(
     with step_bar() as progress:
         task = progress.add_task("pyramid levels", total=len(plan_levels(info.shape)))
         count = write_pyramid(store, progress=lambda _: progress.advance(task))
-    console.print(f"wrote {count} pyramid levels into {store}")
+    terminal().print(f"wrote {count} pyramid levels into {store}")
     if tiles:
         levels, info = open_store_map(store)
         scale = colour_scale(info, scheme, cmap, span)
@@ -243,7 +243,7 @@ def pyramid(
                 island=island,
                 progress=lambda n: progress.update(task, completed=n),
             )
-        console.print(f"wrote {written} tiles (zoom 0 to {top}) under {folder}")
+        terminal().print(f"wrote {written} tiles (zoom 0 to {top}) under {folder}")
 
 
 @reads_store
@@ -302,7 +302,7 @@ def evolution(
         path = write_mp4(
             [captioned(i, c) for i, c in zip(images, captions, strict=True)], target, fps
         )
-    console.print(f"wrote {path} ({frames} frames up to t_max = {info.t_max:g} s)")
+    terminal().print(f"wrote {path} ({frames} frames up to t_max = {info.t_max:g} s)")
 
 
 # (command, an example for its --help), registered by cli/app.py.

@@ -2,26 +2,45 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from types import TracebackType
+from typing import TYPE_CHECKING
 
-import rich.progress
-from rich.console import Console
-from rich.table import Column
-from rich.text import Text
+# rich loads when something is printed, not for `--help` or a config error, which typer and
+# the error line answer without it (tests/test_startup.py).
+if TYPE_CHECKING:
+    import rich.progress
+    from rich.console import Console
 
-__all__ = ["JobProgress", "console", "step_bar"]
-
-# soft_wrap: long paths and messages stay on one line for grep and for tests.
-console = Console(highlight=False, soft_wrap=True)
+__all__ = ["JobProgress", "step_bar", "terminal"]
 
 
-class _PointsPerSecond(rich.progress.ProgressColumn):
-    def render(self, task: rich.progress.Task) -> Text:
-        rate = task.fields.get("rate")
-        return Text(
-            f"{_short(rate)} points/s" if rate else "– points/s", style="progress.data.speed"
-        )
+@functools.cache
+def terminal() -> Console:
+    """The command line's one console, made on first use."""
+    from rich.console import Console
+
+    # soft_wrap: long paths and messages stay on one line for grep and for tests.
+    return Console(highlight=False, soft_wrap=True)
+
+
+@functools.cache
+def _points_per_second() -> type[rich.progress.ProgressColumn]:
+    import rich.progress
+    from rich.table import Column
+    from rich.text import Text
+
+    class PointsPerSecond(rich.progress.ProgressColumn):
+        def __init__(self) -> None:
+            super().__init__(table_column=Column(no_wrap=True))
+
+        def render(self, task: rich.progress.Task) -> Text:
+            rate = task.fields.get("rate")
+            shown = f"{_short(rate)} points/s" if rate else "– points/s"
+            return Text(shown, style="progress.data.speed")
+
+    return PointsPerSecond
 
 
 def _short(number: float) -> str:
@@ -34,12 +53,18 @@ def _short(number: float) -> str:
 
 def _fixed(text: str) -> rich.progress.TextColumn:
     # A column that is never wrapped onto a second line.
+    import rich.progress
+    from rich.table import Column
+
     return rich.progress.TextColumn(text, table_column=Column(no_wrap=True))
 
 
 def _label() -> rich.progress.TextColumn:
     # A long store name is cut with "…" rather than pushing the bar onto two lines
-    # (tests/test_cli.py::test_progress_bars_fit_an_80_column_terminal).
+    # (tests/test_progress.py).
+    import rich.progress
+    from rich.table import Column
+
     return rich.progress.TextColumn(
         "[bold]{task.description}",
         table_column=Column(no_wrap=True, overflow="ellipsis", max_width=22),
@@ -51,10 +76,13 @@ class JobProgress:
 
     A `compute.ProgressReporter`: `start` with the work planned, `advance` after each task.
     The bar and its ETA count tasks, or with `count="cells"` the cells each task integrates
-    (an extension's tasks differ a hundredfold in work).
+    (an extension's tasks differ a hundredfold in work). On `console`, by default `terminal()`.
     """
 
     def __init__(self, label: str, console: Console | None = None, count: str = "tasks") -> None:
+        import rich.progress
+        from rich.table import Column
+
         if count not in ("tasks", "cells"):
             raise ValueError(f"count: 'tasks' or 'cells', got {count!r}")
         self._by_cells = count == "cells"
@@ -64,11 +92,11 @@ class JobProgress:
             rich.progress.BarColumn(bar_width=None),
             rich.progress.MofNCompleteColumn(table_column=Column(no_wrap=True)),
             _fixed(count),
-            _PointsPerSecond(table_column=Column(no_wrap=True)),
+            _points_per_second()(),
             # No elapsed time: the report after the bar says how long the run took.
             _fixed("ETA"),
             rich.progress.TimeRemainingColumn(table_column=Column(no_wrap=True)),
-            console=console,
+            console=terminal() if console is None else console,
             transient=False,
             expand=True,
         )
@@ -100,7 +128,10 @@ class JobProgress:
 
 def step_bar(on: Console | None = None) -> rich.progress.Progress:
     """A transient bar for picture work (frames, levels, tiles), shown only on a terminal."""
-    on = console if on is None else on
+    import rich.progress
+    from rich.table import Column
+
+    on = terminal() if on is None else on
     return rich.progress.Progress(
         _label(),
         rich.progress.BarColumn(bar_width=None),

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pipeline.cli.progress import console
+from pipeline.cli.progress import terminal
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -19,7 +19,7 @@ __all__ = ["print_report", "report", "say_cluster_started", "say_dashboard"]
 
 def say_cluster_started(workers: int, seconds: float) -> None:
     """Report a LocalCluster coming up (the `started` hook of `cluster_client`)."""
-    console.print(f"local cluster: {workers} worker processes up in {seconds:.1f} s")
+    terminal().print(f"local cluster: {workers} worker processes up in {seconds:.1f} s")
 
 
 def say_dashboard(client: Client | None) -> None:
@@ -28,22 +28,22 @@ def say_dashboard(client: Client | None) -> None:
 
     link = dashboard_link(client)
     if link is not None:
-        console.print(f"dask dashboard: {link}")
+        terminal().print(f"dask dashboard: {link}")
 
 
 def report(job: Job, summary: RunSummary) -> None:
     """Print what a run did: points, rate, and where the workers' time went."""
     if summary.tasks == 0:
-        console.print(f"{job.store}: complete ({summary.tiles_total} tiles), nothing to do")
+        terminal().print(f"{job.store}: complete ({summary.tiles_total} tiles), nothing to do")
         return
     rate = summary.points / summary.wall_s if summary.wall_s > 0 else math.inf
     other = max(0.0, 1.0 - summary.kernel_share - summary.write_share)
-    console.print(
+    terminal().print(
         f"{job.store}: {summary.points:,} points ({summary.tasks} tasks, "
         f"{summary.tiles_before} of {summary.tiles_total} tiles done before) in "
         f"{summary.wall_s:.2f} s, {rate:,.0f} points/s"
     )
-    console.print(
+    terminal().print(
         f"  time of {summary.workers} worker(s): kernel {summary.kernel_share:.1%}, "
         f"zarr writes {summary.write_share:.1%}, scheduling, transfer and idle {other:.1%}"
     )
@@ -57,17 +57,17 @@ def print_report(report: VerifyReport, location: Path | str) -> None:
             "chunks NOT checksummed (a store made before dpfractal checksummed its chunks): a "
             "bit flip inside a chunk can pass unseen; the consistency checks still ran"
         )
-    console.print(f"verify {location}: {len(report.checks)} tiles, {sums}")
+    terminal().print(f"verify {location}: {len(report.checks)} tiles, {sums}")
     recomputed = ""
     if report.recomputed:
         differ = sum(check.recomputed and check.state == "damaged" for check in report.checks)
         same = "all bit-identical" if not differ else f"{differ} differ"
         recomputed = f"; {report.recomputed} recomputed: {same}"
-    console.print(
+    terminal().print(
         f"  {len(report.tiles('intact'))} intact, {len(report.tiles('pending'))} pending "
         f"(not computed yet), {len(report.damaged)} damaged{recomputed}"
     )
     for problem in report.coordinate_problems:
-        console.print(f"  damaged coordinates: {problem}")
+        terminal().print(f"  damaged coordinates: {problem}")
     for check in report.damaged:
-        console.print(f"  damaged {check.describe()}")
+        terminal().print(f"  damaged {check.describe()}")

@@ -8,7 +8,7 @@ import typer
 
 from pipeline.cli.jobs import cluster_settings
 from pipeline.cli.options import CommandError, SchedulerOpt, WorkersOpt
-from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.progress import JobProgress, terminal
 from pipeline.cli.reports import print_report, say_cluster_started
 from pipeline.cli.stores import whether_a_store
 from pipeline.errors import StoreDamaged
@@ -33,7 +33,7 @@ def _record(job: Job, report: VerifyReport) -> None:
         with lock_store(job_store(job)):
             record_verification(job, report)
     except StoreLocked:
-        console.print("note: a driver holds the store, so this verification is not recorded")
+        terminal().print("note: a driver holds the store, so this verification is not recorded")
 
 
 def verify(
@@ -83,16 +83,16 @@ def verify(
     else:
         cluster = cluster_settings(job, scheduler, workers)
     with cluster_client(cluster, started=say_cluster_started) as client:
-        with JobProgress(f"verify {location_name(job.store)}", console=console) as progress:
+        with JobProgress(f"verify {location_name(job.store)}") as progress:
             report = verify_job(job, client, progress, recompute, seed)
         print_report(report, job.store)
         broken = [check.tile for check in report.damaged]
         if repair and (broken or report.coordinate_problems):
-            with JobProgress(f"repair {location_name(job.store)}", console=console) as progress:
+            with JobProgress(f"repair {location_name(job.store)}") as progress:
                 repair_tiles(job, report, client, progress)
-            with JobProgress(f"verify {location_name(job.store)}", console=console) as progress:
+            with JobProgress(f"verify {location_name(job.store)}") as progress:
                 report = verify_job(job, client, progress)
-            console.print(f"repaired {len(broken)} tiles; verified again:")
+            terminal().print(f"repaired {len(broken)} tiles; verified again:")
             print_report(report, job.store)
     _record(job, report)
     damaged = len(report.damaged) + len(report.coordinate_problems)

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from pipeline.cli.options import CommandError, FpsOpt, OutOpt, SchemeOpt, StoreArg, ZoomNameArg
-from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.progress import JobProgress, terminal
 from pipeline.cli.reports import say_cluster_started
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store, stem
 from pipeline.cli.zoom import cluster_for
@@ -112,14 +112,14 @@ def zoom_video(
             path = sibling(job.store, f"{folder}/frame-{k:04d}.zarr")
             computed[k] = _frame_job(job, window, width, height, str(path))
     pending = [plan_job(frame_job)[2] for frame_job in computed.values()]
-    console.print(
+    terminal().print(
         f"zoom into {name!r} by {depth:g} in {frames} frames of {width} x {height}: "
         f"{frames - len(computed)} from the stored map, {len(computed)} computed "
         f"({sum(not tasks for tasks in pending)} of them already in their stores)"
     )
     cluster = cluster_for(job, workers, list(computed.values()))
     with cluster_client(cluster, started=say_cluster_started) as client:
-        with JobProgress(f"{base}-{name} video", console=console) as bar:
+        with JobProgress(f"{base}-{name} video") as bar:
             bar.start(sum(map(len, pending)), sum(t.points for tasks in pending for t in tasks))
             for frame_job in computed.values():
                 run_job(frame_job, client, _Share(bar))
@@ -134,7 +134,7 @@ def zoom_video(
         caption = f"x{zoom:.3g}   theta1 {mid1:.6f}, theta2 {mid2:.6f}"
         images.append(captioned(picture.rgba, caption))
     path = write_mp4(images, default_out(store, out) / f"{base}-{name}-zoom.mp4", fps)
-    console.print(f"wrote {path} ({frames} frames at {fps} fps)")
+    terminal().print(f"wrote {path} ({frames} frames at {fps} fps)")
 
 
 # (command, an example for its --help), registered by cli/app.py.

@@ -9,7 +9,7 @@ import typer
 
 from pipeline.cli.options import CommandError, IslandOpt, OutOpt, SchemeOpt, StoreArg, ZoomNameArg
 from pipeline.cli.pictures import write_renders
-from pipeline.cli.progress import JobProgress, console
+from pipeline.cli.progress import JobProgress, terminal
 from pipeline.cli.reports import say_cluster_started, say_dashboard
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store
 from pipeline.locations import location_name, sibling
@@ -49,12 +49,12 @@ def zoom(
         raise CommandError(f"--resolution: expected a positive number, got {resolution}")
     zoom_job = _zoom_job(saved_job(store), name, resolution)
     rows = zoom_job.grid.resolution[1]
-    console.print(f"computing {resolution} x {rows} cells of {name!r} into {zoom_job.store}")
+    terminal().print(f"computing {resolution} x {rows} cells of {name!r} into {zoom_job.store}")
     summary = _run_zoom(zoom_job, workers)
     if summary.tasks == 0:
-        console.print(f"{zoom_job.store} was already complete")
+        terminal().print(f"{zoom_job.store} was already complete")
     else:
-        console.print(f"computed {summary.computed:,} cells in {summary.wall_s:.1f} s")
+        terminal().print(f"computed {summary.computed:,} cells in {summary.wall_s:.1f} s")
     levels, zoom_info = open_store_map(zoom_job.store)
     scale = colour_scale(zoom_info, scheme, "bmy", None)
     write_renders(
@@ -105,7 +105,7 @@ def _run_zoom(job: Job, workers: int | None) -> RunSummary:
 
     with (
         cluster_client(cluster_for(job, workers), started=say_cluster_started) as client,
-        JobProgress(location_name(job.store), console=console) as progress,
+        JobProgress(location_name(job.store)) as progress,
     ):
         say_dashboard(client)
         return run_job(job, client=client, progress=progress)
