@@ -79,28 +79,45 @@ def which_tree(tree: Path, env: dict[str, str]) -> str:
     ).stdout.strip()  # fmt: skip
 
 
-def measure(tree: Path, work: Path, runs: int, env: dict[str, str]) -> dict[str, float]:
-    """Median seconds of each command over `runs` fresh processes."""
+COMMANDS = {
+    "--help": ["--help"],
+    "run --help": ["run", "--help"],
+    "config error": ["run", "misspelt.yaml"],
+    "missing store": ["status", "nothing.zarr"],
+    "status (32² store)": ["status", "small.zarr"],
+    "32² job, defaults": ["run", "small.yaml"],
+}
+
+
+def prepare(tree: Path, work: Path, env: dict[str, str]) -> None:
+    """The configs in `work`, and one untimed job (numba compiles there on an empty cache)."""
     work.mkdir(parents=True, exist_ok=True)
     (work / "small.yaml").write_text(SMALL_JOB)
     (work / "misspelt.yaml").write_text(MISSPELT)
     shutil.rmtree(work / "small.zarr", ignore_errors=True)
-    warm_up = dpfractal(tree, ["run", "small.yaml"], work, env)  # compiles on a cold cache
+    warm_up = dpfractal(tree, ["run", "small.yaml"], work, env)
     print(f"  warm-up job (numba compiles here on an empty cache): {warm_up:.1f} s")
-    commands = {
-        "--help": ["--help"],
-        "run --help": ["run", "--help"],
-        "config error": ["run", "misspelt.yaml"],
-        "missing store": ["status", str(work / "nothing.zarr")],
-        "status (32² store)": ["status", "small.zarr"],
+
+
+def measure(
+    trees: dict[str, tuple[Path, Path]], runs: int, env: dict[str, str]
+) -> dict[str, dict[str, float]]:
+    """Median seconds of each command over `runs` fresh processes, per tree. The trees take
+    turns command by command, so a change in the machine's load touches both alike.
+    """
+    times: dict[str, dict[str, list[float]]] = {
+        name: {command: [] for command in COMMANDS} for name in trees
     }
-    times: dict[str, list[float]] = {name: [] for name in [*commands, "32² job, defaults"]}
     for _ in range(runs):
-        for name, args in commands.items():
-            times[name].append(dpfractal(tree, args, work, env))
-        shutil.rmtree(work / "small.zarr", ignore_errors=True)
-        times["32² job, defaults"].append(dpfractal(tree, ["run", "small.yaml"], work, env))
-    return {name: statistics.median(values) for name, values in times.items()}
+        for command, args in COMMANDS.items():
+            for name, (tree, work) in trees.items():
+                if command.startswith("32²"):  # a fresh store each time
+                    shutil.rmtree(work / "small.zarr", ignore_errors=True)
+                times[name][command].append(dpfractal(tree, args, work, env))
+    return {
+        name: {command: statistics.median(values) for command, values in commands.items()}
+        for name, commands in times.items()
+    }
 
 
 PHASES = textwrap.dedent(
@@ -159,12 +176,15 @@ def main() -> None:
     scratch = Path(tempfile.mkdtemp(prefix="bench-startup-"))
     if options.cold:
         env["NUMBA_CACHE_DIR"] = str(scratch / "numba-cache")
-    trees = {"this tree": ROOT, options.baseline: baseline_tree(options.baseline)}
-    figures = {}
-    for name, tree in trees.items():
+    trees = {
+        "this tree": (ROOT, scratch / "this-tree"),
+        options.baseline: (baseline_tree(options.baseline), scratch / "baseline"),
+    }
+    for name, (tree, work) in trees.items():
         print(f"{name}: pipeline from {which_tree(tree, env)}")
-        figures[name] = measure(tree, scratch / name.replace(" ", "-"), options.runs, env)
-    print(f"\nmedian of {options.runs} fresh processes each (s):")
+        prepare(tree, work, env)
+    figures = measure(trees, options.runs, env)
+    print(f"\nmedian of {options.runs} fresh processes each (s), the trees taking turns:")
     print(f"  {'':<22}{'this tree':>10}{options.baseline:>10}{'ratio':>8}")
     for command, now in figures["this tree"].items():
         before = figures[options.baseline][command]
