@@ -35,8 +35,12 @@ store: small.zarr
 """
 # `resolutoin`: the misspelt key of the issue.
 MISSPELT = SMALL_JOB.replace("resolution", "resolutoin")
-# Runs the command line of the tree first on PYTHONPATH, as the console script does.
-LAUNCH = "import sys; from pipeline.cli import main; sys.exit(main(sys.argv[1:]))"
+# Runs the command line of the tree first on PYTHONPATH as its console script does: `entry()`
+# where the tree has one, else `sys.exit(main())` (8003618's script).
+LAUNCH = (
+    "import sys, pipeline.cli as cli; "
+    "cli.entry() if hasattr(cli, 'entry') else sys.exit(cli.main(sys.argv[1:]))"
+)
 
 
 def baseline_tree(revision: str) -> Path:

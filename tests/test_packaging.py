@@ -48,7 +48,7 @@ def test_the_wheel_holds_every_sub_package(tmp_path: Path) -> None:
     }
     assert {name for name in names if name.endswith(".py")} == modules
     entry_points = next(name for name in names if name.endswith("entry_points.txt"))
-    assert "dpfractal = pipeline.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
+    assert "dpfractal = pipeline.cli:entry" in zipfile.ZipFile(wheel).read(entry_points).decode()
 
 
 def _listed(extra: str | None = None) -> list[Requirement]:

@@ -3,6 +3,6 @@ verify, pictures, zoom, experiments, shared options, progress and reports. Nothi
 project imports it.
 """
 
-from pipeline.cli.app import app, main
+from pipeline.cli.app import app, entry, main
 
-__all__ = ["app", "main"]
+__all__ = ["app", "entry", "main"]

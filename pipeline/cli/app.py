@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
+import os
 import re
 import signal
 import sys
@@ -40,7 +41,7 @@ from pipeline.cli import (
 )
 from pipeline.errors import Interrupted, RunFailed, StoreDamaged, UserError
 
-__all__ = ["EXIT_STATUS", "app", "main", "shorten"]
+__all__ = ["EXIT_STATUS", "app", "entry", "main", "shorten"]
 
 
 def _os_error(exc: OSError) -> str:
@@ -199,3 +200,19 @@ def main(argv: list[str] | None = None) -> int:
         _error("interrupted")
         return 130
     return result if isinstance(result, int) else 0
+
+
+def entry() -> None:
+    """The `dpfractal` console script: `main()` on the process's arguments, then exit.
+
+    The exit skips the interpreter's teardown, which only frees what the command loaded (numba's
+    and LLVM's compiled code, zarr's and dask's modules): a second or more of a small job's
+    time on 2 busy cores (scripts/bench_startup.py). Everything a command writes is closed by
+    the command itself before it returns; the streams and logging are flushed here.
+    """
+    status = main()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe has nothing to flush
+            stream.flush()
+    os._exit(status)

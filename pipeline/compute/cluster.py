@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING
 
 from pipeline.cluster_settings import AUTO, Cluster
+from pipeline.compute.tasks import PRELOAD
 from pipeline.errors import RunFailed
 
 if TYPE_CHECKING:
@@ -123,8 +124,6 @@ def choose_cluster(cluster: Cluster, jobs: Sequence[Job] = ()) -> Cluster:
 def local_cluster(workers: int) -> LocalCluster:
     """A LocalCluster of single-threaded worker processes, its dashboard on a free port."""
     from distributed import LocalCluster
-
-    from pipeline.compute.tasks import PRELOAD
 
     with _spawn_without_main_script(), _children_ignore_interrupts():
         return LocalCluster(
