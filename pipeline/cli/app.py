@@ -12,8 +12,10 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
+import os
 import re
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -37,10 +39,9 @@ from pipeline.cli import (
     video,
     zoom,
 )
-from pipeline.compute import TaskFailed
 from pipeline.errors import Interrupted, RunFailed, StoreDamaged, UserError
 
-__all__ = ["EXIT_STATUS", "app", "main", "shorten"]
+__all__ = ["EXIT_STATUS", "app", "entry", "main", "shorten"]
 
 
 def _os_error(exc: OSError) -> str:
@@ -51,10 +52,19 @@ def _os_error(exc: OSError) -> str:
     return f"{exc.strerror}{where}"
 
 
-# (error type, exit status, the one line it prints); the first matching row applies.
-EXIT_STATUS: tuple[tuple[type[BaseException], int, Callable[[Any], str]], ...] = (
+def _is_task_failed(exc: BaseException) -> bool:
+    # compute.TaskFailed, without importing the task code (numba, zarr) to ask: a task can only
+    # have failed once that module is loaded.
+    tasks = sys.modules.get("pipeline.compute.tasks")
+    return tasks is not None and isinstance(exc, tasks.TaskFailed)
+
+
+# (error type or test, exit status, the one line it prints); the first matching row applies.
+EXIT_STATUS: tuple[
+    tuple[type[BaseException] | Callable[[BaseException], bool], int, Callable[[Any], str]], ...
+] = (
     (UserError, 2, str),
-    (TaskFailed, 1, lambda exc: f"{exc}; finished tiles are kept, rerun to continue"),
+    (_is_task_failed, 1, lambda exc: f"{exc}; finished tiles are kept, rerun to continue"),
     (RunFailed, 1, str),
     (StoreDamaged, 3, str),
     (OSError, 1, _os_error),
@@ -68,6 +78,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
 
 
@@ -101,12 +112,31 @@ def _with_exit_status(command: Callable[..., Any]) -> Callable[..., Any]:
             raise typer.Exit(128 + number) from None
         except Exception as exc:
             for kind, status, line in EXIT_STATUS:
-                if isinstance(exc, kind):
+                if (
+                    isinstance(kind, type)
+                    and isinstance(exc, kind)
+                    or (not isinstance(kind, type) and kind(exc))
+                ):
                     _error(line(exc))
                     raise typer.Exit(status) from None
             raise
 
     return run
+
+
+def _summary(command: Callable[..., Any]) -> str:
+    # The command list shows the docstring's whole first paragraph, wrapped, rather than
+    # click's first 45 characters and "..." (tests/test_cli.py::test_help_...).
+    paragraph = (command.__doc__ or "").strip().split("\n\n")[0]
+    return " ".join(paragraph.split())
+
+
+def _name_arguments(command: Any) -> None:
+    # STORE and CONFIGS in usage lines and argument lists, as command-line users read them.
+    for sub in getattr(command, "commands", {}).values():
+        for param in sub.params:
+            if param.param_type_name == "argument" and param.metavar is None:
+                param.metavar = param.name.upper()
 
 
 @contextlib.contextmanager
@@ -142,7 +172,9 @@ for module in (
     dimension,
 ):
     for command, example in module.COMMANDS:
-        app.command(epilog=f"Example:  {example}")(_with_exit_status(command))
+        app.command(epilog=f"Example:  {example}", short_help=_summary(command))(
+            _with_exit_status(command)
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -150,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     command = typer.main.get_command(app)
+    _name_arguments(command)
     try:
         with _signals_interrupt():
             result = command.main(args=argv, prog_name="dpfractal", standalone_mode=False)
@@ -167,3 +200,19 @@ def main(argv: list[str] | None = None) -> int:
         _error("interrupted")
         return 130
     return result if isinstance(result, int) else 0
+
+
+def entry() -> None:
+    """The `dpfractal` console script: `main()` on the process's arguments, then exit.
+
+    The exit skips the interpreter's teardown, which only frees what the command loaded (numba's
+    and LLVM's compiled code, zarr's and dask's modules): a second or more of a small job's
+    time on 2 busy cores (scripts/bench_startup.py). Everything a command writes is closed by
+    the command itself before it returns; the streams and logging are flushed here.
+    """
+    status = main()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a closed pipe has nothing to flush
+            stream.flush()
+    os._exit(status)
