@@ -30,8 +30,9 @@ def _cell(text: str) -> str:
 
 
 def _code_cell(text: str) -> str:
-    """Text as inline code inside a Markdown table cell (code spans need no HTML escapes)."""
-    return "`" + " ".join(text.split()).replace("|", "\\|") + "`"
+    """Text as inline code inside a Markdown table cell: a code span needs no HTML escapes, and
+    Python-Markdown's tables do not split a row at a pipe inside one."""
+    return "`" + " ".join(text.split()) + "`"
 
 
 def cli_reference() -> str:

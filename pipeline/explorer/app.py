@@ -33,6 +33,20 @@ log = logging.getLogger(__name__)
 MAP_PX = 600  # the longer side of the map's frame
 
 
+def _shown_location(location: StoreLocation, saved: Path | str) -> str:
+    """The store as the page names it: a URL as it is, a folder relative to the current one
+    when it lies below it, so a screenshot shows `out/seed.zarr`, not where this machine keeps
+    it (tests/test_docs.py::test_the_explorer_lesson_serves_a_page_that_names_the_store_as_given);
+    for a backend object, the location its job was saved with.
+    """
+    if isinstance(location, Path):
+        try:
+            return str(location.relative_to(Path.cwd()))
+        except ValueError:
+            return str(location)
+    return location if isinstance(location, str) else str(saved)
+
+
 class Explorer:
     """The widgets and callbacks of one session over one store."""
 
@@ -85,8 +99,9 @@ class Explorer:
             button.on_click(lambda window=window: self.show(window))
             zooms.append(button)
         self.panel = PendulumPanel(doc, info)
+        shown = _shown_location(location, info.job.store)
         title = Div(
-            text=f"<b>{info.job.store}</b>: {info.shape[1]} × {info.shape[0]} cells, "
+            text=f"<b>{shown}</b>: {info.shape[1]} × {info.shape[0]} cells, "
             f"t_max = {info.t_max:g} s, {info.pendulum} pendulum's flip",
             height=24,  # whole pixels above the map, so screen pixels are the picture's own
         )
