@@ -275,3 +275,11 @@ def test_every_picture_the_readme_and_docs_show_exists() -> None:
             _decodes((page.parent / target).resolve())
             shown += 1
     assert shown >= 8
+
+
+def test_every_link_of_the_readme_into_the_repository_exists() -> None:
+    readme = (ROOT / "README.md").read_text()
+    targets = [t for t in re.findall(r"\]\(([^)#]+)[^)]*\)", readme) if "://" not in t]
+    assert len(targets) >= 20
+    missing = [target for target in targets if not (ROOT / target).exists()]
+    assert missing == []
