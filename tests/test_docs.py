@@ -256,7 +256,10 @@ def test_the_readme_is_at_most_250_lines() -> None:
 
 def test_ci_runs_exactly_the_readme_test_command() -> None:
     setup, test = _readme_blocks("bash")[:2]
-    assert setup.startswith("python3 -m venv .venv && .venv/bin/pip install -e '.[test]'")
+    # The quick start's first command sets up the venv, then runs and renders the main job.
+    assert setup.startswith("python3 -m venv .venv && .venv/bin/pip install -e '.[test]' && ")
+    assert ".venv/bin/dpfractal run " in setup and ".venv/bin/dpfractal render " in setup
+    assert test == ".venv/bin/python -m pytest"
     ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     pytest_lines = [line for line in ci if "pytest" in line and not line.startswith("#")]
     assert pytest_lines == [test]
