@@ -88,3 +88,7 @@ nav:
       - Trig-free kernel: explanation/trig-free.md
       - The boundary and Heyl's fat fractal: explanation/fractal-boundary.md
   - Development: development.md
+
+# No "Made with Material" link in the footer: the site points nowhere outside itself.
+extra:
+  generator: false
