@@ -1,0 +1,177 @@
+"""No trig in the right-hand side, if it pays (issue 21, item 3): variants against today's lanes.
+
+Variants, each run in the same process as today's lanes on the same points:
+
+- `today`: kernels.flip_core.flip_times_core, its sincos (fdlibm's polynomials, about 1 ulp);
+- `sincos4`, `sincos3`: the same lanes with a sincos of 4 or 3 polynomial terms each
+  (scripts/sincos_lanes.py; worst errors 2.3e-12 and 1.8e-9);
+- `trigfree`: (cos, sin, omega) per arm, no trig in the step, back on the unit circle after each
+  step (scripts/trigfree_lanes.py); `trigfree-drift`: the same without renormalisation.
+
+For two settings (the seed rule: point masses, second pendulum, pi, 25 s; `either` with rods,
+g = l = 1, 100 s) it prints, per variant and tolerance (today's default times each `--factors`):
+
+- accuracy against scipy's DOP853 reference of scripts/check_accuracy.py (cached, chaos-limited
+  points excluded): the fraction of well-conditioned points with the same verdict and a flip time
+  within 0.01 s (the bar: 99.9 %), and the median and 99th percentile of |t - t_ref| over the
+  points where both flip (a finer view than the bar);
+- speed on a mirror-symmetric sub-grid of the seed grid (as scripts/bench_kernel.py's: cells
+  outside the island, one of each mirror pair, every cell integrated to its flip or t_max):
+  cells per second of one thread (CPU time, the best of `--repeat` interleaved runs; wall time
+  beside it), accepted and rejected steps per cell, and the ratio to today's at its default;
+- whether each variant is mirror-symmetric bit for bit on the reference points.
+
+    python scripts/bench_trig.py [--stride 41] [--repeat 3] [--factors 0.5,1,2]
+        [--variants today,sincos4,sincos3,trigfree,trigfree-drift] [--workers 2]
+"""
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bench_kernel  # noqa: E402
+import sincos_lanes  # noqa: E402
+import trigfree_lanes  # noqa: E402
+from check_accuracy import SETTINGS, reference  # noqa: E402
+
+import kernels  # noqa: E402
+from kernels.flip_core import flip_times_core  # noqa: E402
+from kernels.starts import mirror_unique  # noqa: E402
+
+CASES = {"point-second": 2000, "rod-either": 1000}  # reference points (tests/test_accuracy.py's)
+VARIANTS = ("today", "sincos4", "sincos3", "trigfree", "trigfree-drift")
+STATE_FIELDS = len(kernels.STATE_FIELDS)
+
+
+def runner(variant: str, cache: Path):
+    """run(a, b, physics, flip, tol, counting) -> (flip times, [accepted, rejected] per cell)."""
+    if variant.startswith("trigfree"):
+        renorm = variant == "trigfree"
+
+        def run_trigfree(a, b, physics, flip, tol, counting):
+            steps = np.zeros((a.size if counting else 0, 2), dtype=np.int64)
+            out = trigfree_lanes.trigfree_flip_times(a, b, physics, rtol=tol, renorm=renorm,
+                                                     steps=steps, **flip)  # fmt: skip
+            return out, steps.sum(axis=0) / max(a.size, 1)
+
+        return run_trigfree
+    core = flip_times_core
+    if variant != "today":
+        core = sincos_lanes.lanes_with_sincos(int(variant[len("sincos") :]), cache).flip_core
+        core = core.flip_times_core
+
+    def run_lanes(a, b, physics, flip, tol, counting):
+        pendulum = flip["pendulum"]
+        out = np.empty(a.size)
+        states = np.empty((a.size, STATE_FIELDS))
+        steps = np.zeros((a.size if counting else 0, 2), dtype=np.int64)
+        tau = physics.time_scale()
+        core(
+            a, b, out, states, np.empty((0, STATE_FIELDS)), physics.coefficients(),
+            float(flip["t_max"]), pendulum in ("first", "either"),
+            pendulum in ("second", "either"), float(flip.get("flip_angle", math.pi)), tol, tol,
+            1e-2 * tau, 0.25 * tau, steps,
+        )  # fmt: skip
+        return out, steps.sum(axis=0) / max(a.size, 1)
+
+    return run_lanes
+
+
+def agreement(got: np.ndarray, t_ref: np.ndarray, good: np.ndarray) -> tuple[float, float, float]:
+    """(fraction of the bar, median and 99th percentile |t - t_ref| where both flip)."""
+    same = np.isinf(got) == np.isinf(t_ref)
+    finite = np.where(np.isinf(got), 0.0, got)
+    close = np.isinf(t_ref) | (np.abs(finite - t_ref) < 0.01)
+    both = good & np.isfinite(got) & np.isfinite(t_ref)
+    dev = np.abs(got[both] - t_ref[both])
+    return (
+        float(np.mean((same & close)[good])),
+        float(np.median(dev)),
+        float(np.quantile(dev, 0.99)),
+    )
+
+
+def grid_cells(setting: str, stride: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The sub-grid's cells to integrate (outside the island, one per mirror pair), all cells."""
+    physics, flip = SETTINGS[setting]
+    a, b = bench_kernel.seed_subgrid(stride)
+    todo = ~kernels.never_flips(a, b, physics, pendulum=flip["pendulum"])
+    ua, ub, _ = mirror_unique(a[todo], b[todo])
+    return ua, ub, a.size
+
+
+def measure(setting, variants, runs, factors, repeat, stride, cache, workers):
+    """The rows of one setting: accuracy, steps and speed per (variant, factor)."""
+    physics, flip = SETTINGS[setting]
+    base_tol = kernels.default_tolerance(flip["pendulum"])
+    a, b, t_ref, good, _ = reference(setting, CASES[setting], 1, workers, cache)
+    ga, gb, cells = grid_cells(setting, stride)
+    print(f"\n{setting}: {a.size} reference points ({good.sum()} well-conditioned); sub-grid "
+          f"{cells} cells, {ga.size} integrated; default tolerance {base_tol:g}",
+          flush=True)  # fmt: skip
+    rows = {}
+    for v in variants:
+        runs[v](ga[:16], gb[:16], physics, flip, base_tol, False)  # compile outside the timing
+        for f in factors:
+            tol = base_tol * f
+            got, _ = runs[v](a, b, physics, flip, tol, False)
+            mirrored, _ = runs[v](-a, -b, physics, flip, tol, False)
+            _, steps = runs[v](ga, gb, physics, flip, tol, True)
+            rows[v, f] = dict(tol=tol, acc=agreement(got, t_ref, good), steps=steps,
+                              mirror=bool(np.array_equal(got, mirrored)), cpu=math.inf,
+                              wall=math.inf)  # fmt: skip
+    for _ in range(repeat):  # interleaved, so a neighbour's burst hits every variant alike
+        for v in variants:
+            for f in factors:
+                w0, c0 = time.perf_counter(), time.process_time()
+                runs[v](ga, gb, physics, flip, base_tol * f, False)
+                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+                rows[v, f]["cpu"] = min(rows[v, f]["cpu"], cpu)
+                rows[v, f]["wall"] = min(rows[v, f]["wall"], wall)
+    base = rows.get(("today", 1.0))
+    print(f"{'variant':15s} {'tol':>7s} {'agree %':>8s} {'median dt':>10s} {'p99 dt':>9s} "
+          f"{'mirror':>6s} {'acc':>6s} {'rej':>5s} {'cells/s':>8s} {'ratio':>6s} "
+          f"{'wall ratio':>10s}")  # fmt: skip
+    for (v, _), r in rows.items():
+        rate, med, p99 = r["acc"]
+        ratio = base["cpu"] / r["cpu"] if base else math.nan
+        wall = base["wall"] / r["wall"] if base else math.nan
+        print(f"{v:15s} {r['tol']:7.1e} {100 * rate:8.3f} {med:10.1e} {p99:9.1e} "
+              f"{'exact' if r['mirror'] else 'NO':>6s} {r['steps'][0]:6.0f} {r['steps'][1]:5.0f} "
+              f"{ga.size / r['cpu']:8.0f} {ratio:5.2f}x {wall:9.2f}x", flush=True)  # fmt: skip
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--setting", default="all", choices=["all", *CASES])
+    parser.add_argument("--variants", default=",".join(VARIANTS), help="today first: the baseline")
+    parser.add_argument("--factors", default="0.5,1,2", help="tolerances, times the default")
+    parser.add_argument("--stride", type=int, default=41, help="seed sub-grid stride (41)")
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs per row (best)")
+    parser.add_argument("--workers", type=int, default=2, help="processes for a new reference")
+    parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "dpfractal")
+    args = parser.parse_args()
+    variants = args.variants.split(",")
+    bad = sorted(set(variants) - set(VARIANTS))
+    if bad:
+        parser.error(f"--variants: unknown {', '.join(bad)} (known: {', '.join(VARIANTS)})")
+    factors = [float(f) for f in args.factors.split(",")]
+    if 1.0 not in factors:
+        parser.error("--factors: must include 1 (the defaults, the ratios' baseline)")
+    runs = {v: runner(v, args.cache) for v in variants}
+    print("one thread; cells/s from CPU time, best of "
+          f"{args.repeat}; ratios against today's lanes at their default, same run")  # fmt: skip
+    for setting in CASES if args.setting == "all" else [args.setting]:
+        measure(setting, variants, runs, factors, args.repeat, args.stride, args.cache,
+                args.workers)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,138 @@
+"""Today's flip-time lanes with a cheaper sincos (issue 21, item 3's intermediate variant).
+
+`lanes_with_sincos(terms)` copies kernels/ as a package of its own (`kernels_sincos<terms>`, in a
+cache folder) whose trig.py evaluates sin and cos with `terms` polynomial coefficients each
+beyond the first terms (kernels/trig.py, fdlibm's, has 6 and 6, about 1 ulp) and a two-term
+Cody-Waite reduction (its third term only matters beyond |x| ~ 2**20 * 1e-5). Everything else is
+the kernel's own code, so the lanes differ from today's in the sincos alone. The coefficients
+below are near-minimax fits on |r| <= pi/4 (`fit` recomputes them); the worst absolute errors of
+the doubles, evaluated in double arithmetic:
+
+    terms  sin (degree)   cos (degree)
+      6    8e-17 (13)     1.4e-16 (14)   (fdlibm's own: about 1 ulp)
+      5    2.3e-15 (11)   2.1e-16 (12)
+      4    2.3e-12 (9)    9.9e-14 (10)
+      3    1.8e-9 (7)     9.5e-11 (8)
+
+Both stay exactly odd and even, so mirror symmetry holds bit for bit.
+"""
+
+import importlib
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+KERNELS = Path(__file__).resolve().parents[1] / "kernels"
+
+# Coefficients of z = r^2 in (sin r - r) / r^3 and (cos r - 1 + z / 2) / z^2, from `fit`.
+SIN = {
+    5: (-0.16666666666606084, 0.008333333321928222, -0.00019841262367977614,
+        2.75550992875542e-06, -2.474548514913048e-08),
+    4: (-0.16666666627997712, 0.008333328238604812, -0.0001983904374255597,
+        2.716013795171951e-06),
+    3: (-0.16666650668825442, 0.008331978641235681, -0.000194956338108348),
+}  # fmt: skip
+COS = {
+    5: (0.04166666666660226, -0.0013888888878274025, 2.4801580971554084e-05,
+        -2.7555567112034383e-07, 2.0647736764528204e-09),
+    4: (0.0416666666228266, -0.001388888375330752, 2.479951998583425e-05,
+        -2.721023612134456e-07),
+    3: (0.04166664686585754, -0.0013887367490141274, 2.4438448899795962e-05),
+}  # fmt: skip
+
+_TRIG = '''"""sin/cos with {terms} polynomial terms each (scripts/sincos_lanes.py), vectorizable."""
+
+import numpy as np
+from numba import njit
+
+from .jit import FLAGS
+
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e00
+_PIO2_2 = 6.07710050630396597660e-11
+_ROUND = 6755399441055744.0
+
+
+@njit(inline="always", **FLAGS)
+def sincos(x):
+    n = (x * _INV_PIO2 + _ROUND) - _ROUND
+    r = (x - n * _PIO2_1) - n * _PIO2_2
+    z = r * r
+    s = r + r * z * {sin}
+    c = 1.0 - 0.5 * z + z * z * {cos}
+    q = np.int64(n) & 3
+    odd = (q & 1) != 0
+    sv = c if odd else s
+    cv = s if odd else c
+    neg_sin = (q & 2) != 0
+    neg_cos = ((q + 1) & 2) != 0
+    return (-sv if neg_sin else sv), (-cv if neg_cos else cv)
+'''
+
+
+def _horner(coefficients: tuple) -> str:
+    text = repr(coefficients[-1])
+    for c in reversed(coefficients[:-1]):
+        text = f"({c!r} + z * {text})"
+    return text
+
+
+def lanes_with_sincos(terms: int, cache: Path):
+    """The package `kernels_sincos<terms>`: kernels/ with trig.py replaced, imported."""
+    name = f"kernels_sincos{terms}"
+    root = cache / "sincos-lanes"
+    target = root / name
+    trig = _TRIG.format(terms=terms, sin=_horner(SIN[terms]), cos=_horner(COS[terms]))
+    sources = {p.name: p.read_text() for p in KERNELS.glob("*.py")}
+    sources["trig.py"] = trig
+    stale = not target.exists() or any(
+        not (target / f).exists() or (target / f).read_text() != text for f, text in sources.items()
+    )
+    if stale:  # rewrite only on a change, so numba's cache beside the copy stays valid
+        shutil.rmtree(target, ignore_errors=True)
+        target.mkdir(parents=True)
+        for f, text in sources.items():
+            (target / f).write_text(text)
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    return importlib.import_module(name)
+
+
+def fit(kind: str, terms: int, iterations: int = 60) -> tuple[tuple, float]:
+    """Near-minimax coefficients on |r| <= pi/4 (Lawson's reweighted least squares, long double)
+    and the worst absolute error of their doubles evaluated in doubles."""
+    ld = np.longdouble
+    quarter = ld("3.14159265358979323846264338327950288") / 4
+    r = np.cos(np.linspace(0, np.pi / 2, 4000).astype(ld)) * quarter
+    r = r[r > 1e-4]
+    z = r * r
+    if kind == "sin":
+        g, w = (np.sin(r) - r) / r**3, r**3
+    else:
+        g, w = (np.cos(r) - 1 + z / 2) / (z * z), z * z
+    v = np.stack([z**k for k in range(terms)], axis=1)
+    weight = np.ones_like(r)
+    for _ in range(iterations):
+        a = v * (w * np.sqrt(weight))[:, None]
+        rhs = g * w * np.sqrt(weight)
+        scale = np.abs(a).max(axis=0)
+        m = (a / scale).astype(np.float64)
+        c = np.linalg.lstsq(m, rhs.astype(np.float64), rcond=None)[0].astype(ld) / scale
+        for _ in range(2):  # refine the residual in long double
+            res = (rhs - a @ c).astype(np.float64)
+            c = c + np.linalg.lstsq(m, res, rcond=None)[0].astype(ld) / scale
+        weight = weight * np.abs(w * (g - v @ c))
+        weight = weight / weight.sum()
+    c64 = c.astype(np.float64)
+    x = np.linspace(-float(quarter), float(quarter), 200001)
+    zz = x * x
+    p = np.zeros_like(x)
+    for k in reversed(range(terms)):
+        p = p * zz + c64[k]
+    if kind == "sin":
+        val, ref = x + x * zz * p, np.sin(x.astype(ld))
+    else:
+        val, ref = 1.0 - 0.5 * zz + zz * zz * p, np.cos(x.astype(ld))
+    return tuple(float(k) for k in c64), float(np.max(np.abs(val.astype(ld) - ref)))
