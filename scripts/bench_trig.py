@@ -4,17 +4,21 @@ Variants, each run in the same process as today's lanes on the same points:
 
 - `today`: kernels.flip_core.flip_times_core, its sincos (fdlibm's polynomials, about 1 ulp);
 - `sincos4`, `sincos3`: the same lanes with a sincos of 4 or 3 polynomial terms each
-  (scripts/sincos_lanes.py; worst errors 2.3e-12 and 1.8e-9);
+  (scripts/sincos_lanes.py; worst errors 2.3e-12 and 1.8e-9); with an `f` (`sincos6f`,
+  `sincos4f`) the quadrant is taken from the double n instead of an int64 conversion
+  (`sincos6f` is today's sincos to the bit, by other instructions);
 - `trigfree`: (cos, sin, omega) per arm, no trig in the step, back on the unit circle after each
   step (scripts/trigfree_lanes.py); `trigfree-drift`: the same without renormalisation.
 
 For two settings (the seed rule: point masses, second pendulum, pi, 25 s; `either` with rods,
-g = l = 1, 100 s) it prints, per variant and tolerance (today's default times each `--factors`):
+g = l = 1, 100 s) it prints, per variant and tolerance (today's default; for the trig-free
+variants also times each of `--factors`, their error norm being another):
 
 - accuracy against scipy's DOP853 reference of scripts/check_accuracy.py (cached, chaos-limited
   points excluded): the fraction of well-conditioned points with the same verdict and a flip time
   within 0.01 s (the bar: 99.9 %), and the median and 99th percentile of |t - t_ref| over the
-  points where both flip (a finer view than the bar);
+  points where both flip (a finer view than the bar); and the same fraction on `--self-points`
+  more starts against today's lanes at 1e-12 (a larger sample, not an independent method);
 - speed on a mirror-symmetric sub-grid of the seed grid (as scripts/bench_kernel.py's: cells
   outside the island, one of each mirror pair, every cell integrated to its flip or t_max):
   cells per second of one thread (CPU time, the best of `--repeat` interleaved runs; wall time
@@ -22,7 +26,7 @@ g = l = 1, 100 s) it prints, per variant and tolerance (today's default times ea
 - whether each variant is mirror-symmetric bit for bit on the reference points.
 
     python scripts/bench_trig.py [--stride 41] [--repeat 3] [--factors 0.5,1,2]
-        [--variants today,sincos4,sincos3,trigfree,trigfree-drift] [--workers 2]
+        [--variants today,sincos6f,sincos4,trigfree,trigfree-drift] [--workers 2]
 """
 
 import argparse
@@ -38,14 +42,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_kernel  # noqa: E402
 import sincos_lanes  # noqa: E402
 import trigfree_lanes  # noqa: E402
-from check_accuracy import SETTINGS, reference  # noqa: E402
+from check_accuracy import SETTINGS, reference, sample  # noqa: E402
 
 import kernels  # noqa: E402
 from kernels.flip_core import flip_times_core  # noqa: E402
 from kernels.starts import mirror_unique  # noqa: E402
 
 CASES = {"point-second": 2000, "rod-either": 1000}  # reference points (tests/test_accuracy.py's)
-VARIANTS = ("today", "sincos4", "sincos3", "trigfree", "trigfree-drift")
+VARIANTS = ("today", "sincos6f", "sincos4", "sincos4f", "sincos3", "trigfree", "trigfree-drift")
+DEFAULT_VARIANTS = ("today", "sincos6f", "sincos4", "trigfree", "trigfree-drift")
 STATE_FIELDS = len(kernels.STATE_FIELDS)
 
 
@@ -63,8 +68,9 @@ def runner(variant: str, cache: Path):
         return run_trigfree
     core = flip_times_core
     if variant != "today":
-        core = sincos_lanes.lanes_with_sincos(int(variant[len("sincos") :]), cache).flip_core
-        core = core.flip_times_core
+        spec = variant[len("sincos") :]
+        package = sincos_lanes.lanes_with_sincos(int(spec[0]), cache, spec.endswith("f"))
+        core = package.flip_core.flip_times_core
 
     def run_lanes(a, b, physics, flip, tol, counting):
         pendulum = flip["pendulum"]
@@ -90,6 +96,8 @@ def agreement(got: np.ndarray, t_ref: np.ndarray, good: np.ndarray) -> tuple[flo
     close = np.isinf(t_ref) | (np.abs(finite - t_ref) < 0.01)
     both = good & np.isfinite(got) & np.isfinite(t_ref)
     dev = np.abs(got[both] - t_ref[both])
+    if not good.any():
+        return math.nan, math.nan, math.nan
     return (
         float(np.mean((same & close)[good])),
         float(np.median(dev)),
@@ -106,36 +114,63 @@ def grid_cells(setting: str, stride: int) -> tuple[np.ndarray, np.ndarray, int]:
     return ua, ub, a.size
 
 
-def measure(setting, variants, runs, factors, repeat, stride, cache, workers):
+def self_reference(setting: str, n: int, today) -> tuple:
+    """n more starts (seed 2) with today's lanes at rtol = atol = 1e-12 as the reference, and
+    the mask of those within 1e-6 s (and of the same verdict) of 1e-13: a larger sample than
+    scipy's at no cost, though not independent of today's method."""
+    physics, flip = SETTINGS[setting]
+    a, b = sample(SETTINGS[setting], n, 2)
+    t12, _ = today(a, b, physics, flip, 1e-12, False)
+    t13, _ = today(a, b, physics, flip, 1e-13, False)
+    same = np.isinf(t12) == np.isinf(t13)
+    near = np.isinf(t12) | (np.abs(t12 - np.where(np.isinf(t13), 0.0, t13)) < 1e-6)
+    return a, b, t12, same & near
+
+
+def measure(setting, points, self_points, variants, runs, factors, repeat, stride, cache,
+            workers):  # fmt: skip
     """The rows of one setting: accuracy, steps and speed per (variant, factor)."""
     physics, flip = SETTINGS[setting]
     base_tol = kernels.default_tolerance(flip["pendulum"])
-    a, b, t_ref, good, _ = reference(setting, CASES[setting], 1, workers, cache)
+    sa, sb, s_ref, s_good = self_reference(setting, self_points, runs["today"])
+    if points:
+        a, b, t_ref, good, _ = reference(setting, points, 1, workers, cache)
+    else:  # no scipy reference: accuracy on the self-reference alone, the mirror check there
+        a, b, t_ref, good = sa, sb, np.full(sa.size, np.nan), np.zeros(sa.size, bool)
     ga, gb, cells = grid_cells(setting, stride)
-    print(f"\n{setting}: {a.size} reference points ({good.sum()} well-conditioned); sub-grid "
+    scipy = (
+        f"{a.size} scipy reference points ({good.sum()} well-conditioned)"
+        if points
+        else "no scipy reference"
+    )
+    print(f"\n{setting}: {scipy}; sub-grid "
           f"{cells} cells, {ga.size} integrated; default tolerance {base_tol:g}",
           flush=True)  # fmt: skip
+    print(f"self-reference: {sa.size} other points, today's lanes at 1e-12, "
+          f"{s_good.sum()} within 1e-6 s of 1e-13 (the rest excluded)", flush=True)  # fmt: skip
     rows = {}
     for v in variants:
         runs[v](ga[:16], gb[:16], physics, flip, base_tol, False)  # compile outside the timing
-        for f in factors:
+        for f in factors if v.startswith("trigfree") else [1.0]:
             tol = base_tol * f
             got, _ = runs[v](a, b, physics, flip, tol, False)
             mirrored, _ = runs[v](-a, -b, physics, flip, tol, False)
             _, steps = runs[v](ga, gb, physics, flip, tol, True)
+            own, _ = runs[v](sa, sb, physics, flip, tol, False)
             rows[v, f] = dict(tol=tol, acc=agreement(got, t_ref, good), steps=steps,
+                              own=agreement(own, s_ref, s_good),
                               mirror=bool(np.array_equal(got, mirrored)), cpu=math.inf,
                               wall=math.inf)  # fmt: skip
     for _ in range(repeat):  # interleaved, so a neighbour's burst hits every variant alike
-        for v in variants:
-            for f in factors:
-                w0, c0 = time.perf_counter(), time.process_time()
-                runs[v](ga, gb, physics, flip, base_tol * f, False)
-                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-                rows[v, f]["cpu"] = min(rows[v, f]["cpu"], cpu)
-                rows[v, f]["wall"] = min(rows[v, f]["wall"], wall)
+        for (v, f), row in rows.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            runs[v](ga, gb, physics, flip, base_tol * f, False)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+            row["cpu"] = min(row["cpu"], cpu)
+            row["wall"] = min(row["wall"], wall)
     base = rows.get(("today", 1.0))
     print(f"{'variant':15s} {'tol':>7s} {'agree %':>8s} {'median dt':>10s} {'p99 dt':>9s} "
+          f"{'self %':>7s} {'self med':>8s} "
           f"{'mirror':>6s} {'acc':>6s} {'rej':>5s} {'cells/s':>8s} {'ratio':>6s} "
           f"{'wall ratio':>10s}")  # fmt: skip
     for (v, _), r in rows.items():
@@ -143,6 +178,7 @@ def measure(setting, variants, runs, factors, repeat, stride, cache, workers):
         ratio = base["cpu"] / r["cpu"] if base else math.nan
         wall = base["wall"] / r["wall"] if base else math.nan
         print(f"{v:15s} {r['tol']:7.1e} {100 * rate:8.3f} {med:10.1e} {p99:9.1e} "
+              f"{100 * r['own'][0]:7.2f} {r['own'][1]:8.1e} "
               f"{'exact' if r['mirror'] else 'NO':>6s} {r['steps'][0]:6.0f} {r['steps'][1]:5.0f} "
               f"{ga.size / r['cpu']:8.0f} {ratio:5.2f}x {wall:9.2f}x", flush=True)  # fmt: skip
     return rows
@@ -151,10 +187,19 @@ def measure(setting, variants, runs, factors, repeat, stride, cache, workers):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--setting", default="all", choices=["all", *CASES])
-    parser.add_argument("--variants", default=",".join(VARIANTS), help="today first: the baseline")
-    parser.add_argument("--factors", default="0.5,1,2", help="tolerances, times the default")
+    parser.add_argument(
+        "--variants", default=",".join(DEFAULT_VARIANTS), help="today first: the baseline"
+    )
+    parser.add_argument(
+        "--factors", default="0.5,1,2", help="trigfree's tolerances, times the default"
+    )
     parser.add_argument("--stride", type=int, default=41, help="seed sub-grid stride (41)")
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per row (best)")
+    parser.add_argument(
+        "--points", default=",".join(f"{k}={v}" for k, v in CASES.items()),
+        help="scipy reference points per setting (a new count computes one: minutes; 0: none)",
+    )  # fmt: skip
+    parser.add_argument("--self-points", type=int, default=2000, help="self-reference points")
     parser.add_argument("--workers", type=int, default=2, help="processes for a new reference")
     parser.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "dpfractal")
     args = parser.parse_args()
@@ -162,15 +207,18 @@ def main() -> None:
     bad = sorted(set(variants) - set(VARIANTS))
     if bad:
         parser.error(f"--variants: unknown {', '.join(bad)} (known: {', '.join(VARIANTS)})")
+    if variants[0] != "today":
+        parser.error("--variants: must start with today (the baseline)")
     factors = [float(f) for f in args.factors.split(",")]
     if 1.0 not in factors:
         parser.error("--factors: must include 1 (the defaults, the ratios' baseline)")
     runs = {v: runner(v, args.cache) for v in variants}
     print("one thread; cells/s from CPU time, best of "
           f"{args.repeat}; ratios against today's lanes at their default, same run")  # fmt: skip
+    points = dict(CASES) | {k: int(v) for k, v in (p.split("=") for p in args.points.split(","))}
     for setting in CASES if args.setting == "all" else [args.setting]:
-        measure(setting, variants, runs, factors, args.repeat, args.stride, args.cache,
-                args.workers)  # fmt: skip
+        measure(setting, points[setting], args.self_points, variants, runs, factors, args.repeat,
+                args.stride, args.cache, args.workers)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -24,10 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
+import kernels.trig as trig
+
 KERNELS = Path(__file__).resolve().parents[1] / "kernels"
 
 # Coefficients of z = r^2 in (sin r - r) / r^3 and (cos r - 1 + z / 2) / z^2, from `fit`.
 SIN = {
+    6: (trig._S1, trig._S2, trig._S3, trig._S4, trig._S5, trig._S6),
     5: (-0.16666666666606084, 0.008333333321928222, -0.00019841262367977614,
         2.75550992875542e-06, -2.474548514913048e-08),
     4: (-0.16666666627997712, 0.008333328238604812, -0.0001983904374255597,
@@ -35,6 +38,7 @@ SIN = {
     3: (-0.16666650668825442, 0.008331978641235681, -0.000194956338108348),
 }  # fmt: skip
 COS = {
+    6: (trig._C1, trig._C2, trig._C3, trig._C4, trig._C5, trig._C6),
     5: (0.04166666666660226, -0.0013888888878274025, 2.4801580971554084e-05,
         -2.7555567112034383e-07, 2.0647736764528204e-09),
     4: (0.0416666666228266, -0.001388888375330752, 2.479951998583425e-05,
@@ -51,25 +55,34 @@ from .jit import FLAGS
 
 _INV_PIO2 = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00
-_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_2 = 6.07710050630396597660e-11{pio2_3}
 _ROUND = 6755399441055744.0
 
 
 @njit(inline="always", **FLAGS)
 def sincos(x):
     n = (x * _INV_PIO2 + _ROUND) - _ROUND
-    r = (x - n * _PIO2_1) - n * _PIO2_2
+    r = {reduction}
     z = r * r
     s = r + r * z * {sin}
     c = 1.0 - 0.5 * z + z * z * {cos}
-    q = np.int64(n) & 3
-    odd = (q & 1) != 0
+{quadrant}
     sv = c if odd else s
     cv = s if odd else c
-    neg_sin = (q & 2) != 0
-    neg_cos = ((q + 1) & 2) != 0
+{signs}
     return (-sv if neg_sin else sv), (-cv if neg_cos else cv)
 '''
+# The quadrant n mod 4 as kernels/trig.py takes it, from the integer n (a double-to-int64
+# conversion, one instruction with AVX-512DQ, none in AVX2), or from the double n itself.
+_INT_QUADRANT = (
+    "    q = np.int64(n) & 3\n    odd = (q & 1) != 0",
+    "    neg_sin = (q & 2) != 0\n    neg_cos = ((q + 1) & 2) != 0",
+)
+_FLOAT_QUADRANT = (
+    "    m = n - 4.0 * np.floor(n * 0.25)  # n mod 4, exactly, in {0, 1, 2, 3}\n"
+    "    odd = (m == 1.0) | (m == 3.0)",
+    "    neg_sin = m >= 2.0\n    neg_cos = (m == 1.0) | (m == 2.0)",
+)
 
 
 def _horner(coefficients: tuple) -> str:
@@ -79,12 +92,24 @@ def _horner(coefficients: tuple) -> str:
     return text
 
 
-def lanes_with_sincos(terms: int, cache: Path):
-    """The package `kernels_sincos<terms>`: kernels/ with trig.py replaced, imported."""
-    name = f"kernels_sincos{terms}"
+def lanes_with_sincos(terms: int, cache: Path, float_quadrant: bool = False):
+    """The package `kernels_sincos<terms>[f]`: kernels/ with trig.py replaced, imported.
+
+    terms 6 is kernels/trig.py's own sincos (with its three-term reduction), so that with
+    `float_quadrant` it gives today's results bit for bit, by other instructions.
+    """
+    name = f"kernels_sincos{terms}{'f' if float_quadrant else ''}"
     root = cache / "sincos-lanes"
     target = root / name
-    trig = _TRIG.format(terms=terms, sin=_horner(SIN[terms]), cos=_horner(COS[terms]))
+    reduction, pio2_3 = "(x - n * _PIO2_1) - n * _PIO2_2", ""
+    if terms == 6:
+        reduction = f"({reduction}) - n * _PIO2_3"
+        pio2_3 = "\n_PIO2_3 = 2.02226624871116645580e-21"
+    quadrant, signs = _FLOAT_QUADRANT if float_quadrant else _INT_QUADRANT
+    trig = _TRIG.format(
+        terms=terms, sin=_horner(SIN[terms]), cos=_horner(COS[terms]), reduction=reduction,
+        pio2_3=pio2_3, quadrant=quadrant, signs=signs,
+    )  # fmt: skip
     sources = {p.name: p.read_text() for p in KERNELS.glob("*.py")}
     sources["trig.py"] = trig
     stale = not target.exists() or any(
