@@ -23,7 +23,8 @@ variants also times each of `--factors`, their error norm being another):
   outside the island, one of each mirror pair, every cell integrated to its flip or t_max):
   cells per second of one thread (CPU time, the best of `--repeat` interleaved runs; wall time
   beside it), accepted and rejected steps per cell, and the ratio to today's at its default;
-- whether each variant is mirror-symmetric bit for bit on the reference points.
+- whether each variant is mirror-symmetric bit for bit on the reference points, and whether its
+  flip times there are today's to the bit (`= today`).
 
     python scripts/bench_trig.py [--stride 41] [--repeat 3] [--factors 0.5,1,2]
         [--variants today,sincos6f,sincos4,trigfree,trigfree-drift] [--workers 2]
@@ -158,7 +159,7 @@ def measure(setting, points, self_points, variants, runs, factors, repeat, strid
             _, steps = runs[v](ga, gb, physics, flip, tol, True)
             own, _ = runs[v](sa, sb, physics, flip, tol, False)
             rows[v, f] = dict(tol=tol, acc=agreement(got, t_ref, good), steps=steps,
-                              own=agreement(own, s_ref, s_good),
+                              own=agreement(own, s_ref, s_good), got=got,
                               mirror=bool(np.array_equal(got, mirrored)), cpu=math.inf,
                               wall=math.inf)  # fmt: skip
     for _ in range(repeat):  # interleaved, so a neighbour's burst hits every variant alike
@@ -172,15 +173,17 @@ def measure(setting, points, self_points, variants, runs, factors, repeat, strid
     print(f"{'variant':15s} {'tol':>7s} {'agree %':>8s} {'median dt':>10s} {'p99 dt':>9s} "
           f"{'self %':>7s} {'self med':>8s} "
           f"{'mirror':>6s} {'acc':>6s} {'rej':>5s} {'cells/s':>8s} {'ratio':>6s} "
-          f"{'wall ratio':>10s}")  # fmt: skip
+          f"{'wall ratio':>10s} {'= today':>7s}")  # fmt: skip
     for (v, _), r in rows.items():
         rate, med, p99 = r["acc"]
         ratio = base["cpu"] / r["cpu"] if base else math.nan
         wall = base["wall"] / r["wall"] if base else math.nan
+        same = "bits" if base and np.array_equal(r["got"], base["got"]) else "no"
         print(f"{v:15s} {r['tol']:7.1e} {100 * rate:8.3f} {med:10.1e} {p99:9.1e} "
               f"{100 * r['own'][0]:7.2f} {r['own'][1]:8.1e} "
               f"{'exact' if r['mirror'] else 'NO':>6s} {r['steps'][0]:6.0f} {r['steps'][1]:5.0f} "
-              f"{ga.size / r['cpu']:8.0f} {ratio:5.2f}x {wall:9.2f}x", flush=True)  # fmt: skip
+              f"{ga.size / r['cpu']:8.0f} {ratio:5.2f}x {wall:9.2f}x {same:>7s}",
+              flush=True)  # fmt: skip
     return rows
 
 

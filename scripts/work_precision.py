@@ -13,6 +13,10 @@ tighter tolerance too (the margin), and its cost against the first candidate's (
 `--methods` says otherwise).
 
     python scripts/work_precision.py [--setting point-second] [--methods dp5,vern7]
+
+The same question for the right-hand side rather than the tableau (Verner 7(6) on (cos, sin,
+omega) per arm, or with a cheaper sincos, in the real lanes with their interpolant) is
+scripts/bench_trig.py's; docs/explanation/trig-free.md has its figures.
 """
 
 import argparse
