@@ -219,7 +219,8 @@ def pyramid(
     span: SpanOpt = None,
     island: IslandOpt = False,
 ) -> None:
-    """Write the multiscale pyramid into the store (groups 1, 2, ...) and, optionally, tiles."""
+    """Write the multiscale pyramid into the store (groups 1, 2, ..., described for OME-Zarr 0.5
+    readers such as napari too) and, optionally, tiles."""
     from pipeline.pictures import max_zoom, plan_levels, plan_xyz_tiles, write_pyramid, write_tiles
 
     _, info = open_store_map(store)

@@ -90,13 +90,21 @@ def quiet_dask() -> Iterator[None]:
     """Keep distributed's own log lines (task errors, cancellations, heartbeats at shutdown)
     off the terminal in this process: a failure is reported once, by the pipeline.
     """
-    logger = logging.getLogger("distributed")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
+    # distributed's config gives some children levels of their own ("distributed.client":
+    # warning), so quieting the parent alone lets a lost scheduler's reconnect traceback
+    # through (tests/test_cluster_faults.py).
+    names = ["distributed"] + [
+        name for name in logging.root.manager.loggerDict if name.startswith("distributed.")
+    ]
+    loggers = [logging.getLogger(name) for name in names]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
     try:
         yield
     finally:
-        logger.setLevel(level)
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
 
 
 def local_cpus() -> int:

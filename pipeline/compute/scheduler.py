@@ -15,6 +15,7 @@ from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any, Protocol
 
 import kernels
+from pipeline.compute.cluster import ClusterUnreachable
 from pipeline.compute.extension import check_extension, extend_task, plan_extension
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
 from pipeline.config import Job
@@ -147,6 +148,12 @@ def collect(
             try:
                 results.append(future.result())
             except Exception as exc:
+                if "scheduler-connection-lost" in str(exc):
+                    where = getattr(client.scheduler, "address", None) or "the scheduler"
+                    raise ClusterUnreachable(
+                        f"lost the connection to the scheduler at {where}; finished tiles are "
+                        f"kept: `dpfractal resume {job.store}` (with --scheduler) continues"
+                    ) from None
                 why = redact(str(exc), dict(job.store_options))
                 raise failure(f"task {future.key} failed: {why}") from exc
             future.release()
