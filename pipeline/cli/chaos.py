@@ -14,6 +14,7 @@ import typer
 
 from pipeline.cli.options import CommandError, OutOpt, StoreArg
 from pipeline.cli.progress import step_bar, terminal
+from pipeline.cli.reports import say_sizes_skipped
 from pipeline.cli.stores import default_out, open_store_map, reads_store, stem
 from pipeline.locations import Location
 
@@ -46,7 +47,6 @@ def write_metric_renders(
     label: str | None = None,
 ) -> None:
     """Render one stored chaos metric (window or whole map) at the sizes asked for, plus its key."""
-    from pipeline.cli.pictures import say_sizes_skipped
     from pipeline.pictures import Frame, cells_window, fit_size, window_cells, write_png
     from pipeline.pictures.metric_maps import (
         METRIC_NAMES,

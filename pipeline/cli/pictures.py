@@ -26,6 +26,7 @@ from pipeline.cli.options import (
     check_video,
 )
 from pipeline.cli.progress import step_bar, terminal
+from pipeline.cli.reports import say_sizes_skipped
 from pipeline.cli.stores import colour_scale, default_out, open_store_map, reads_store, stem
 from pipeline.locations import Location
 
@@ -36,26 +37,9 @@ if TYPE_CHECKING:
 
     from pipeline.pictures import ColourScale, MapInfo, Window
 
-__all__ = ["COMMANDS", "say_sizes_skipped", "write_renders"]
+__all__ = ["COMMANDS", "write_renders"]
 
 DEFAULT_SIZES = [512, 1024, 2048]
-
-
-def say_sizes_skipped(sizes: list[int], across: int, native: bool) -> None:
-    """One line for the sizes (px) not drawn because the view has no more than `across` cells
-    along its longer side: an image that large would only repeat cells.
-    """
-    skipped = sorted({size for size in sizes if size >= across})
-    if not skipped:
-        return
-    listed = ", ".join(map(str, skipped[:-1])) + " and " if len(skipped) > 1 else ""
-    which = f"{'sizes' if len(skipped) > 1 else 'size'} {listed}{skipped[-1]} px"
-    instead = (
-        f"the native image ({across} px) shows every cell"
-        if native
-        else "--native draws one pixel per cell"
-    )
-    terminal().print(f"{which} not drawn: the view is only {across} cells across; {instead}")
 
 
 def window_from_options(theta1: tuple[str, str], theta2: tuple[str, str]) -> Window:

@@ -14,7 +14,13 @@ if TYPE_CHECKING:
     from pipeline.compute import RunSummary, VerifyReport
     from pipeline.config import Job
 
-__all__ = ["print_report", "report", "say_cluster_started", "say_dashboard"]
+__all__ = [
+    "print_report",
+    "report",
+    "say_cluster_started",
+    "say_dashboard",
+    "say_sizes_skipped",
+]
 
 
 def say_cluster_started(workers: int, seconds: float) -> None:
@@ -71,3 +77,20 @@ def print_report(report: VerifyReport, location: Path | str) -> None:
         terminal().print(f"  damaged coordinates: {problem}")
     for check in report.damaged:
         terminal().print(f"  damaged {check.describe()}")
+
+
+def say_sizes_skipped(sizes: list[int], across: int, native: bool) -> None:
+    """One line for the sizes (px) not drawn because the view has no more than `across` cells
+    along its longer side: an image that large would only repeat cells.
+    """
+    skipped = sorted({size for size in sizes if size >= across})
+    if not skipped:
+        return
+    listed = ", ".join(map(str, skipped[:-1])) + " and " if len(skipped) > 1 else ""
+    which = f"{'sizes' if len(skipped) > 1 else 'size'} {listed}{skipped[-1]} px"
+    instead = (
+        f"the native image ({across} px) shows every cell"
+        if native
+        else "--native draws one pixel per cell"
+    )
+    terminal().print(f"{which} not drawn: the view is only {across} cells across; {instead}")
