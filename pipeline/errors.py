@@ -3,7 +3,14 @@
 Anything else is a programming error and keeps its traceback.
 """
 
-__all__ = ["ConfigError", "Interrupted", "RunFailed", "StoreDamaged", "UserError"]
+__all__ = [
+    "ConfigError",
+    "Interrupted",
+    "RunFailed",
+    "SchedulerLost",
+    "StoreDamaged",
+    "UserError",
+]
 
 
 class UserError(Exception):
@@ -16,6 +23,10 @@ class ConfigError(UserError, ValueError):
 
 class RunFailed(Exception):
     """A run that failed for a reason outside the job (a task raised, no scheduler): status 1."""
+
+
+class SchedulerLost(RunFailed):
+    """The scheduler went away mid-run (killed, or its host gone); finished tiles are kept."""
 
 
 class StoreDamaged(Exception):

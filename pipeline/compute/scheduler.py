@@ -15,10 +15,10 @@ from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any, Protocol
 
 import kernels
-from pipeline.compute.cluster import ClusterUnreachable
 from pipeline.compute.extension import check_extension, extend_task, plan_extension
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_task
 from pipeline.config import Job
+from pipeline.errors import SchedulerLost
 from pipeline.locations import redact
 from pipeline.metrics import job_metrics, skip_mask
 from pipeline.store import done_tiles, job_store, lock_store, prepare_store, write_record
@@ -150,7 +150,7 @@ def collect(
             except Exception as exc:
                 if "scheduler-connection-lost" in str(exc):
                     where = getattr(client.scheduler, "address", None) or "the scheduler"
-                    raise ClusterUnreachable(
+                    raise SchedulerLost(
                         f"lost the connection to the scheduler at {where}; finished tiles are "
                         f"kept: `dpfractal resume {job.store}` (with --scheduler) continues"
                     ) from None

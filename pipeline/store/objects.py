@@ -47,7 +47,7 @@ __all__ = ["ObjectBackend"]
 
 logger = logging.getLogger(__name__)
 
-T = TypeVar("T")
+Outcome = TypeVar("Outcome")
 
 # obstore's options that configure its HTTP client rather than the store itself.
 _CLIENT_KEYS = {
@@ -116,7 +116,7 @@ class ObjectBackend:
         """
         return redact(one_line(exc), dict(self.options))[:300]
 
-    def _retried(self, operation: str, call: Callable[[], T]) -> T:
+    def _retried(self, operation: str, call: Callable[[], Outcome]) -> Outcome:
         """`call()` retried by the policy; a failure that is an answer becomes a StoreError."""
         try:
             return retry(self.policy, self.url, operation, call)

@@ -32,7 +32,7 @@ __all__ = [
     "retry_async",
 ]
 
-T = TypeVar("T")
+Reply = TypeVar("Reply")
 
 # The store_options keys that set the policy (obstore's names where it has them).
 RETRY_KEYS = ("max_retries", "retry_timeout", "init_backoff", "max_backoff", "backoff_base")
@@ -209,7 +209,7 @@ class _Attempts:
         return wait
 
 
-def retry(policy: RetryPolicy, location: str, operation: str, call: Callable[[], T]) -> T:
+def retry(policy: RetryPolicy, location: str, operation: str, call: Callable[[], Reply]) -> Reply:
     """`call()` until it succeeds, raises an answer, or the policy's budget is spent."""
     attempts = _Attempts(policy, location, operation)
     while True:
@@ -220,8 +220,8 @@ def retry(policy: RetryPolicy, location: str, operation: str, call: Callable[[],
 
 
 async def retry_async(
-    policy: RetryPolicy, location: str, operation: str, call: Callable[[], Awaitable[T]]
-) -> T:
+    policy: RetryPolicy, location: str, operation: str, call: Callable[[], Awaitable[Reply]]
+) -> Reply:
     """`retry` for a coroutine function (zarr's store methods)."""
     attempts = _Attempts(policy, location, operation)
     while True:
