@@ -23,7 +23,7 @@ from conftest import S3, DaskCluster, chunk_bytes, tiny_config, wait_for
 from pipeline.cli import main
 from pipeline.config import load_job
 from pipeline.store import StoreLocked, done_tiles, open_store
-from pipeline.store.lease import LOCK_KEY
+from pipeline.store.lease import CLOCK_KEY, LOCK_KEY, ServerClock
 from pipeline.store.lease import take_lease as _take
 from pipeline.store.objects import ObjectBackend
 from pipeline.tiling import plan_tiles
@@ -162,6 +162,24 @@ def test_a_torn_or_foreign_lease_is_taken_over(s3: S3, lease: bytes) -> None:
     with backend.lock(wait_s=0):
         assert backend.locked()
     assert not backend.locked()  # released: written expired, on its ETag
+
+
+def test_a_driver_waiting_on_a_live_lease_probes_the_store_clock_once(s3: S3) -> None:
+    store = s3.store("waited.zarr.lock")
+    assert _take(store, "holder")[0] is not None
+    clock = ServerClock(store)
+    assert _take(store, "waiter", clock)[0] is None  # live: the first poll probes the clock
+    probed = obstore.head(store, CLOCK_KEY)["last_modified"]
+    obstore.delete(store, CLOCK_KEY)
+    times = []
+    for _ in range(3):
+        tag, holder = _take(store, "waiter", clock)
+        assert tag is None and 0 < holder["left_s"] <= holder["lease_s"] + 1
+        times.append(clock())
+        time.sleep(0.05)
+    with pytest.raises(FileNotFoundError):
+        obstore.head(store, CLOCK_KEY)  # later polls wrote no probe
+    assert probed <= times[0] < times[1] < times[2]  # the store's time, carried on locally
 
 
 def test_store_options_with_numbers_and_a_missing_scheduler_file_are_one_line(

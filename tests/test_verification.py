@@ -210,7 +210,7 @@ def test_a_store_without_checksums_still_verifies_and_resumes(
 
     from pipeline.store import layout
 
-    monkeypatch.setattr(layout, "CHUNK_CODECS", (ZstdCodec(level=0, checksum=False),))
+    monkeypatch.setattr(layout, "chunk_codecs", lambda: (ZstdCodec(level=0, checksum=False),))
     monkeypatch.setattr(layout, "FORMAT_VERSION", 1)
     job = load_job(tiny_config(tmp_path / "old.zarr", grid=GRID))
     config = _write(job)

@@ -29,7 +29,7 @@ from pipeline.pictures.geometry import Frame
 from pipeline.pictures.maps import MapInfo, open_map, read_map_info
 from pipeline.pictures.raster import aggregate_map
 from pipeline.store import StoreBackend, StoreLocation, last_advanced, lock_store, open_store
-from pipeline.store.layout import CHUNK_CODECS
+from pipeline.store.layout import chunk_codecs
 
 __all__ = ["TILE_PX", "ome_metadata", "open_levels", "plan_levels", "write_pyramid"]
 
@@ -109,7 +109,7 @@ def _write_levels(store: StoreBackend, tile: int, progress: Callable[[int], None
     for level, shape in enumerate(shapes, start=1):
         level_ds = _level_dataset(root, info, shape)
         chunks = {"theta2": min(TILE_PX, shape[0]), "theta1": min(TILE_PX, shape[1])}
-        encoding = {name: {"compressors": CHUNK_CODECS} for name in level_ds.variables}
+        encoding = {name: {"compressors": chunk_codecs()} for name in level_ds.variables}
         level_ds.chunk(chunks).to_zarr(
             store.zarr_root(),
             group=str(level),

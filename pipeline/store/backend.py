@@ -17,14 +17,14 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
-
-from zarr.abc.store import Store
-from zarr.storage import LocalStore
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from pipeline.config import Job
 from pipeline.locations import parse_location
 from pipeline.store.errors import StoreError, StoreLocked
+
+if TYPE_CHECKING:
+    from zarr.abc.store import Store
 
 __all__ = ["LocalBackend", "StoreBackend", "StoreLocation", "job_store", "open_store"]
 
@@ -92,6 +92,8 @@ class LocalBackend:
         return str(self.path)
 
     def zarr_root(self, read_only: bool = False) -> Store:
+        from zarr.storage import LocalStore
+
         return LocalStore(self.path, read_only=read_only)
 
     def read(self, key: str) -> bytes | None:

@@ -15,7 +15,6 @@ from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
-import zarr
 
 from pipeline.config import Job
 from pipeline.metrics import HORIZON
@@ -58,6 +57,8 @@ def _update(location: StoreLocation, attributes: dict[str, Any]) -> None:
     # keeps the consolidated metadata stored with it.
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)
+        import zarr
+
         group = zarr.open_group(open_store(location).zarr_root(), mode="r+")
     group.update_attributes(attributes)
 
@@ -92,6 +93,8 @@ def tile_horizons(location: StoreLocation, plan: Sequence[Tile]) -> dict[Tile, f
     Every cell of a tile has its tile's horizon, so one cell per tile is read: the array at a
     stride of the tile shape.
     """
+    import zarr
+
     array = zarr.open_array(open_store(location).zarr_root(read_only=True), path=HORIZON)
     rows, cols = array.chunks
     corners = np.asarray(array[::rows, ::cols])

@@ -26,11 +26,9 @@ import json
 import warnings
 from collections.abc import Callable
 from datetime import UTC, datetime
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import zarr
-from zarr.codecs import Crc32cCodec, ZstdCodec
 
 from pipeline.config import Job
 from pipeline.metrics import (
@@ -46,12 +44,16 @@ from pipeline.store.errors import StoreError
 from pipeline.store.retries import StoreUnavailable
 from pipeline.tiling import axis_centres
 
+if TYPE_CHECKING:
+    import zarr
+    from zarr.abc.codec import Codec
+
 __all__ = [
     "COORDINATES",
-    "CHUNK_CODECS",
     "CREATED_MARKER",
     "FORMAT_VERSION",
     "check_arrays",
+    "chunk_codecs",
     "create_store",
     "creation_steps",
     "is_checksummed",
@@ -62,14 +64,20 @@ __all__ = [
 ]
 
 # 3: a horizon per cell and the states of cells still swinging (a map that extends exactly);
-# 2: every chunk checksummed (CHUNK_CODECS); 1: zstd alone.
+# 2: every chunk checksummed (chunk_codecs); 1: zstd alone.
 FORMAT_VERSION = 3
-# zstd at zarr's default level, then a CRC-32C of the compressed bytes, checked on every read.
-CHUNK_CODECS = (ZstdCodec(level=0, checksum=False), Crc32cCodec())
 COORDINATES = ("theta1", "theta2")
 
 # The attribute written last at creation: a store without it was not fully created.
 CREATED_MARKER = "result_hash"
+
+
+def chunk_codecs() -> tuple[Codec, ...]:
+    """zstd at zarr's default level, then a CRC-32C of the compressed bytes, checked on every
+    read. (A function, so that reading a store's attributes never imports zarr.)"""
+    from zarr.codecs import Crc32cCodec, ZstdCodec
+
+    return (ZstdCodec(level=0, checksum=False), Crc32cCodec())
 
 
 def store_arrays(job: Job) -> tuple[ArraySpec, ...]:
@@ -107,6 +115,8 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
     A driver killed between two steps leaves a store without the marker, which `prepare_store`
     creates again.
     """
+    import zarr
+
     store = job_store(job)
     n_rows, n_cols = job.grid.shape
 
@@ -127,7 +137,7 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
             chunks=(*job.grid.tile_shape, *spec.cell_shape),
             dtype=spec.dtype,
             fill_value=spec.fill_value,
-            compressors=CHUNK_CODECS,
+            compressors=chunk_codecs(),
             dimension_names=("theta2", "theta1", *(("field",) if spec.fields else ())),
             attributes=spec.attributes(),
         )
@@ -140,7 +150,7 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
             chunks=values.shape,
             dtype="float64",
             fill_value=np.nan,
-            compressors=CHUNK_CODECS,
+            compressors=chunk_codecs(),
             dimension_names=(name,),
             attributes={"units": "rad", "long_name": f"initial {name}, cell centre"},
         )
@@ -201,13 +211,15 @@ def present_arrays(store: StoreBackend, job: Job) -> tuple[ArraySpec, ...]:
     return specs
 
 
-def check_arrays(store: StoreBackend, job: Job) -> None:
-    """StoreError unless every array of the job's layout opens (as the store's format has it)."""
-    root = store.zarr_root(read_only=True)
+def check_arrays(store: StoreBackend, job: Job, *, decode: bool = True) -> None:
+    """StoreError unless every array of the job's layout is there (as the store's format has
+    it): its metadata a zarr array's, and with `decode` opened by zarr, which checks it fully.
+    Without, only the metadata's JSON is read: how `status` looks at a store without zarr.
+    """
     names = [spec.name for spec in present_arrays(store, job)]
     for name in (*names, *COORDINATES):
         try:
-            zarr.open_array(root, path=name, mode="r")
+            _open_array(store, name, decode)
         except StoreUnavailable:
             raise  # the store did not answer: nothing is known about its data
         except Exception as exc:  # noqa: BLE001 - zarr raises many kinds; all mean "damaged"
@@ -215,6 +227,20 @@ def check_arrays(store: StoreBackend, job: Job) -> None:
                 f"{store.location} is damaged: its {name} array cannot be read "
                 f"({type(exc).__name__}: {exc}); delete the store to start over"
             ) from None
+
+
+def _open_array(store: StoreBackend, name: str, decode: bool) -> None:
+    if decode:
+        import zarr
+
+        zarr.open_array(store.zarr_root(read_only=True), path=name, mode="r")
+        return
+    raw = store.read(f"{name}/zarr.json")
+    if raw is None:
+        raise FileNotFoundError(f"no {name}/zarr.json")
+    metadata = json.loads(raw)
+    if not isinstance(metadata, dict) or metadata.get("node_type") != "array":
+        raise ValueError(f"{name}/zarr.json is not an array's metadata")
 
 
 def is_checksummed(array: zarr.Array) -> bool:

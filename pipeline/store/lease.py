@@ -18,7 +18,8 @@ import socket
 import threading
 import time
 import uuid
-from datetime import datetime
+from collections.abc import Callable
+from datetime import datetime, timedelta
 from typing import Any
 
 import obstore
@@ -32,6 +33,7 @@ __all__ = [
     "LOCK_KEY",
     "LOCK_SUFFIX",
     "Renewal",
+    "ServerClock",
     "lease_left_s",
     "lease_s",
     "read_lease",
@@ -94,6 +96,23 @@ def server_now(store: Any) -> datetime:
     return obstore.head(store, CLOCK_KEY)["last_modified"]
 
 
+class ServerClock:
+    """The store's time for one wait on its lease: probed once (`server_now`), then carried
+    on by this host's monotonic clock, so that a driver polling a live lease does not write
+    the probe again on every poll.
+    """
+
+    def __init__(self, store: Any) -> None:
+        self._store = store
+        self._base: tuple[datetime, float] | None = None
+
+    def __call__(self) -> datetime:
+        if self._base is None:
+            self._base = (server_now(self._store), time.monotonic())
+        probed, at = self._base
+        return probed + timedelta(seconds=time.monotonic() - at)
+
+
 def lease_left_s(holder: dict[str, Any], written: datetime, now: datetime) -> float:
     """Seconds a lease written at `written` has left at `now` (both on the store's clock)."""
     if not holder or holder.get("released") is True:
@@ -112,9 +131,11 @@ def _owned(store: Any, token: str) -> str | None:
     return current[0] if current is not None and current[1].get("owner") == token else None
 
 
-def take_lease(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
+def take_lease(
+    store: Any, token: str, clock: Callable[[], datetime] | None = None
+) -> tuple[str | None, dict[str, Any]]:
     """(the lease's ETag, {}) if this driver now holds it, else (None, the holder's lease with
-    `left_s`, its seconds to live).
+    `left_s`, its seconds to live), judged on `clock` (default: a fresh `server_now`).
 
     A create or a swap whose answer was lost may have landed: the lease is read back, and
     holds this driver's token if it did (a retried create would otherwise be refused by the
@@ -135,7 +156,7 @@ def take_lease(store: Any, token: str) -> tuple[str | None, dict[str, Any]]:
     tag, holder, written = current
     if holder.get("owner") == token:
         return tag, {}
-    left = lease_left_s(holder, written, server_now(store))
+    left = lease_left_s(holder, written, clock() if clock is not None else server_now(store))
     if left > 0:
         return None, holder | {"left_s": left}
     try:

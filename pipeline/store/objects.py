@@ -11,6 +11,7 @@ which `status` and resume depend on. Notebooks still open the store with
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import os
 import time
@@ -29,6 +30,7 @@ from pipeline.store.errors import StoreError, StoreLocked
 from pipeline.store.lease import (
     LOCK_SUFFIX,
     Renewal,
+    ServerClock,
     lease_left_s,
     read_lease,
     server_now,
@@ -80,7 +82,7 @@ class ObjectBackend:
     def location(self) -> str:
         return self.url
 
-    @property
+    @functools.cached_property
     def policy(self) -> RetryPolicy:
         """How requests that fail in passing are repeated (store_options: max_retries, ...)."""
         try:
@@ -197,9 +199,11 @@ class ObjectBackend:
         store = self._lock_store()
         token = uuid.uuid4().hex
         deadline = time.monotonic() + wait_s
+        clock = ServerClock(store)  # the store's time, probed once for this whole wait
         while True:
             # A refusal (AccessDenied: a read-only bucket) is a StoreError naming the lock.
-            tag, holder = self._retried("take the store's lock", lambda: take_lease(store, token))
+            take = functools.partial(take_lease, store, token, clock)
+            tag, holder = self._retried("take the store's lock", take)
             if tag is not None:
                 break
             if time.monotonic() >= deadline:

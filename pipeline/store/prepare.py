@@ -7,8 +7,6 @@ import logging
 from collections.abc import Mapping
 from typing import Any
 
-import zarr
-
 from pipeline.config import Job, load_job
 from pipeline.metrics import DONE_ARRAY
 from pipeline.store.backend import StoreLocation, job_store, open_store
@@ -76,7 +74,7 @@ def saved_job(location: StoreLocation, interrupted: bool = False) -> Job:
             f"{store.location} is a zarr store but not a dpfractal one (no config attribute)"
         )
     job = load_job(dict(config) | {"store": store.location})
-    check_arrays(store, job)
+    check_arrays(store, job, decode=False)  # commands that then read the arrays open them
     return job
 
 
@@ -90,6 +88,8 @@ def store_differences(job: Job, kernel_version: str) -> list[str]:
         f"{field}: store has {_lookup(saved, field)!r}, config has {_lookup(new, field)!r}"
         for field in differing_fields(saved, new)
     ]
+    import zarr
+
     status = zarr.open_array(store.zarr_root(read_only=True), path=DONE_ARRAY, mode="r")
     chunks = tuple(status.chunks)
     if chunks != job.grid.tile_shape:

@@ -7,8 +7,6 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
-import zarr
-
 from pipeline.store.backend import StoreLocation, open_store
 from pipeline.store.layout import read_attributes
 
@@ -24,6 +22,8 @@ def write_record(location: StoreLocation, name: str, record: dict[str, Any]) -> 
     """
     if name not in RECORDS:
         raise ValueError(f"record: expected one of {RECORDS}, got {name!r}")
+    import zarr
+
     store = open_store(location)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Consolidated metadata", category=UserWarning)

@@ -7,7 +7,6 @@ from datetime import datetime
 
 import numpy as np
 import numpy.typing as npt
-import zarr
 
 from pipeline.metrics import DONE_ARRAY, ArraySpec
 from pipeline.store.backend import StoreLocation, open_store
@@ -107,6 +106,8 @@ def read_tile(
     A checksum mismatch, a truncated chunk or an unreadable file lands in the second mapping,
     keyed by array name; a missing chunk reads as the array's fill value, as zarr defines.
     """
+    import zarr
+
     root = open_store(location).zarr_root(read_only=True)
     values: dict[str, npt.NDArray] = {}
     errors: dict[str, str] = {}
@@ -133,6 +134,8 @@ def clear_tiles(
     A whole chunk of fill value is deleted rather than written (zarr does not store empty
     chunks), and no old chunk is read, so a chunk that no longer decodes is cleared too.
     """
+    import zarr
+
     root = open_store(location).zarr_root()
     for spec in _marker_first(arrays):
         array = zarr.open_array(root, path=spec.name, mode="r+")
