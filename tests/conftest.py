@@ -116,30 +116,46 @@ class DaskCluster:
         except (FileNotFoundError, json.JSONDecodeError, KeyError):
             return None
 
-    def _start(self, *args: str) -> subprocess.Popen[bytes]:
+    def _start(self, *args: str, env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
         log = open(self.folder / f"{args[0]}-{len(self.processes)}.log", "wb")  # noqa: SIM115
         process = subprocess.Popen(
-            [str(DASK), *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True
+            [str(DASK), *args],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env=None if env is None else os.environ | env,
         )
         log.close()
         self.processes.append(process)
         return process
 
-    def add_worker(self) -> subprocess.Popen[bytes]:
-        """Start one single-threaded worker without a nanny, so SIGKILL really ends it."""
+    def add_worker(
+        self, *options: str, nanny: bool = False, env: dict[str, str] | None = None
+    ) -> subprocess.Popen[bytes]:
+        """Start one single-threaded worker, by default without a nanny, so that SIGKILL
+        really ends it; `options` go to `dask worker` as they are.
+        """
         worker = self._start(
             "worker",
             "--scheduler-file",
             str(self.scheduler_file),
             "--nthreads",
             "1",
-            "--no-nanny",
+            "--nanny" if nanny else "--no-nanny",
             "--no-dashboard",
             "--host",
             "127.0.0.1",
+            *options,
+            env=env,
         )
         self.workers.append(worker)
         return worker
+
+    def log(self, process: subprocess.Popen[bytes]) -> str:
+        """What one of the cluster's processes has written so far."""
+        index = self.processes.index(process)
+        (path,) = self.folder.glob(f"*-{index}.log")
+        return path.read_text(errors="replace")
 
     def wait_for_workers(self, n: int, timeout: float = 60) -> None:
         from distributed import Client

@@ -19,6 +19,7 @@ from conftest import DaskCluster, chunk_bytes, tiny_config, wait_for
 from pipeline.cli import main
 
 DPFRACTAL = Path(sys.executable).with_name("dpfractal")
+OVERRUN = Path(__file__).with_name("memory_overrun.py")
 # Long enough (a few seconds of tiles) for the cluster to change while it runs.
 GRID = {"resolution": [96, 96], "tile": 8}
 FLIP = {"pendulum": "second", "angle": "pi", "t_max": 12.0}
@@ -105,6 +106,33 @@ def test_workers_that_join_and_leave_mid_run_change_nothing_in_the_result(
         _, err = driver.communicate(timeout=300)
     finally:
         cluster.close()
+    assert driver.returncode == 0, err
+    assert "Traceback" not in err
+    assert chunk_bytes(store) == chunk_bytes(reference)
+
+
+def test_a_worker_its_nanny_ends_for_memory_is_retried_without_a_traceback(
+    tmp_path: Path, reference: Path
+) -> None:
+    # A worker under a nanny with a 1 GiB limit whose first task makes the process hold 1.5 GiB
+    # (tests/memory_overrun.py): the nanny ends it, its task runs again elsewhere or on the
+    # worker the nanny starts anew, and the driver's terminal shows nothing of it.
+    config = _config(tmp_path, "overrun")
+    store = tmp_path / "overrun.zarr"
+    marker = tmp_path / "overran"
+    cluster = _cluster(tmp_path / "cluster")
+    try:
+        env = {"DPFRACTAL_OVERRUN_MARKER": str(marker), "DPFRACTAL_OVERRUN_BYTES": str(3 << 29)}
+        options = ("--memory-limit", "1GiB", "--preload", str(OVERRUN))
+        hungry = cluster.add_worker(*options, nanny=True, env=env)
+        cluster.wait_for_workers(2)
+        driver = _drive("run", str(config), "--scheduler", cluster.address)
+        _, err = driver.communicate(timeout=300)
+        log = cluster.log(hungry)
+    finally:
+        cluster.close()
+    assert marker.exists(), "the hungry worker never started a task"
+    assert "memory budget" in log and "Restarting" in log, log
     assert driver.returncode == 0, err
     assert "Traceback" not in err
     assert chunk_bytes(store) == chunk_bytes(reference)
