@@ -1,6 +1,6 @@
 # Heyl's map ("The Double Pendulum Fractal", 2008): uniform rods, the flip of either rod,
 # g = l = 1 so that sqrt(l/g) = 1 s, 1024 x 1024 over [-pi, pi]^2, to t = 10,000 sqrt(l/g).
-# Built by extension, each rung going on from the last (README, "Longer horizons"):
+# Built by extension, each rung going on from the last (docs/how-to/extension.md):
 #   dpfractal run configs/heyl-rods.yaml                      # t_max 10
 #   dpfractal extend out/heyl-rods.zarr --t-max 100
 #   dpfractal extend out/heyl-rods.zarr --t-max 1000

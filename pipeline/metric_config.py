@@ -30,7 +30,7 @@ class Certainty(BaseModel):
     """Settings of the `certainty` metric: the start's shift `epsilon` (rad) along (1, 1)/sqrt 2,
     the factor by which the second integration's tolerances are looser, the flip-time
     difference (s) that counts as a change, and the energy error that flags a trajectory, in
-    units of Q = g m2 a2 (m g l for the seed's point masses; README, "Which cells to trust").
+    units of Q = g m2 a2 (m g l for the seed's point masses; docs/how-to/certainty.md).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)

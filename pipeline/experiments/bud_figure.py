@@ -116,7 +116,7 @@ def plot_buds(
     right.set_title(f"Poincaré section over {section_time:g} s")
     right.legend(loc="upper left", fontsize=8, markerscale=4)
     figure.savefig(path)
-    # A palette of 256 colours: a third of the bytes, no visible change (README keeps it).
+    # A palette of 256 colours: a third of the bytes, no visible change (the docs keep it).
     with Image.open(path) as image:
         image.convert("RGB").quantize(256).save(path, optimize=True)
     return path, starts
