@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -227,7 +228,12 @@ def moto_endpoint() -> Iterator[str]:
 
     logging.getLogger("werkzeug").setLevel(logging.ERROR)  # no request log on the terminal
     server = ThreadedMotoServer(ip_address="127.0.0.1", port=0, verbose=False)
-    server.start()
+    # start() waits without a timeout for a server thread that may have died: bound it.
+    starting = threading.Thread(target=server.start, daemon=True)
+    starting.start()
+    starting.join(60)
+    if starting.is_alive():
+        pytest.fail("moto's S3 server did not start within 60 s", pytrace=False)
     host, port = server.get_host_and_port()
     try:
         yield f"http://{host}:{port}"

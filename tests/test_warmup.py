@@ -94,3 +94,50 @@ def test_a_cold_first_run_with_two_workers_compiles_once_and_says_so_once(
     (tmp_path / "job.zarr").rename(tmp_path / "first.zarr")
     warm = run()
     assert "compiling" not in warm and "data saved to" not in warm, warm
+
+
+_HOLD = """
+import fcntl, os, time
+from kernels import entry_points
+from pipeline.compute.warmup import LOCK_NAME
+path = os.path.join(entry_points.cache_path("simulate"), LOCK_NAME)
+os.makedirs(os.path.dirname(path), exist_ok=True)
+handle = open(path, "a")
+fcntl.flock(handle, fcntl.LOCK_EX)
+print("held", flush=True)
+time.sleep(600)
+"""
+_WARM = """
+import json, logging
+logging.basicConfig(level=logging.WARNING, format="%(message)s")
+from pipeline.compute.warmup import warm_up
+print(json.dumps(warm_up(["simulate"], lambda line: None, lock_wait_s=1.0)))
+"""
+
+
+def test_a_compile_lock_held_past_its_wait_is_given_up_and_the_kernel_compiled_here(
+    tmp_path: Path,
+) -> None:
+    # A process that took the machine's compile lock and hangs (here: sleeps holding it) must
+    # not stop the others: past the wait they warn once and compile on their own.
+    import json
+
+    env = os.environ | {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    with subprocess.Popen(
+        [sys.executable, "-c", _HOLD], env=env, cwd=ROOT, stdout=subprocess.PIPE, text=True
+    ) as holder:
+        try:
+            assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+            warmed = subprocess.run(
+                [sys.executable, "-c", _WARM],
+                env=env,
+                cwd=ROOT,
+                capture_output=True,
+                text=True,
+                timeout=300,
+            )
+        finally:
+            holder.kill()
+    assert warmed.returncode == 0, warmed.stderr
+    assert json.loads(warmed.stdout) == ["simulate"]
+    assert "has held" in warmed.stderr and "compiling here without it" in warmed.stderr

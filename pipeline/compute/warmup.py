@@ -27,6 +27,7 @@ __all__ = ["COMPILE_SECONDS", "LOCK_NAME", "announcement", "cold_kernels", "job_
 logger = logging.getLogger(__name__)
 
 LOCK_NAME = "dpfractal-compile.lock"
+_LOCK_POLL_S = 0.1
 
 # Rough CPU seconds of each kernel's cold compile (scripts/bench_kernel.py on the project's
 # 2-core AMD EPYC, docs/explanation/kernel-performance.md): only for the announcement's
@@ -75,19 +76,29 @@ def announcement(kernels: Sequence[str]) -> str:
     )
 
 
-def warm_up(kernels: Sequence[str], say: Callable[[str], None] | None = None) -> list[str]:
+def warm_up(
+    kernels: Sequence[str],
+    say: Callable[[str], None] | None = None,
+    lock_wait_s: float | None = None,
+) -> list[str]:
     """Make `kernels` ready in this process, compiling the cold ones once per machine.
 
     Cold kernels are compiled under the machine's lock after one line to `say` (default: a
     WARNING log line, which a remote worker's log shows); a process that had to wait finds them
-    cached and says nothing. Returns the kernels this process compiled.
+    cached and says nothing. A lock held longer than `lock_wait_s` (default: ten times the
+    kernels' rough compile time, at least 5 min) is given up on with a warning, and this process
+    compiles on its own: compiling once is a saving, and a holder that hangs must not stop the
+    run. Returns the kernels this process compiled.
     """
     cold = cold_kernels(kernels)
     if not cold:
         return []
     from kernels import entry_points
 
-    with _machine_lock(os.path.join(entry_points.cache_path(cold[0]), LOCK_NAME)):
+    if lock_wait_s is None:
+        lock_wait_s = max(300.0, 10 * sum(COMPILE_SECONDS.get(name, 10.0) for name in cold))
+    path = os.path.join(entry_points.cache_path(cold[0]), LOCK_NAME)
+    with _machine_lock(path, lock_wait_s):
         cold = cold_kernels(cold)  # another process may have compiled them while we waited
         if cold:
             (say or logger.warning)(announcement(cold))
@@ -100,17 +111,32 @@ def warm_up(kernels: Sequence[str], say: Callable[[str], None] | None = None) ->
 
 
 @contextlib.contextmanager
-def _machine_lock(path: str) -> Iterator[None]:
+def _machine_lock(path: str, wait_s: float) -> Iterator[None]:
     # An advisory lock on a file in the cache folder: the processes of one host sharing that
     # cache take turns; the kernel frees it when a holder dies. No fcntl (Windows): no lock,
-    # and each process compiles as before.
+    # and each process compiles as before. numba writes each cache file whole (a temporary
+    # file renamed), so compiling beside a holder that hangs is safe, only slower.
     try:
         import fcntl
     except ImportError:
         yield
         return
     with open(path, "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    logger.warning(
+                        "another process has held %s for %.0f s: compiling here without it",
+                        path,
+                        wait_s,
+                    )
+                    yield
+                    return
+                time.sleep(_LOCK_POLL_S)
         try:
             yield
         finally:
