@@ -115,10 +115,15 @@ def wait_for_draw(page, after: str | None, contains: str = "", timeout_s: float 
 
 
 @contextmanager
-def explorer(store: Path | str, *options: str) -> Iterator[str]:
-    """`dpfractal explore STORE --port 0 --no-browser` running; yields its URL."""
+def serving(
+    argv: list[str], cwd: Path | None = None, env: dict[str, str] | None = None
+) -> Iterator[str]:
+    """A command that starts the explorer (`--port 0 --no-browser` among its options), running
+    until the block ends: yields the URL it says it serves at; SIGTERM to its group after."""
     process = subprocess.Popen(
-        [str(DPFRACTAL), "explore", str(store), "--port", "0", "--no-browser", *options],
+        argv,
+        cwd=cwd,
+        env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -135,5 +140,13 @@ def explorer(store: Path | str, *options: str) -> Iterator[str]:
         yield line.split()[2]
     finally:
         os.killpg(process.pid, signal.SIGTERM)
-        process.wait(timeout=30)
+        process.wait(timeout=60)
         process.stdout.close()
+
+
+@contextmanager
+def explorer(store: Path | str, *options: str) -> Iterator[str]:
+    """`dpfractal explore STORE --port 0 --no-browser` running; yields its URL."""
+    argv = [str(DPFRACTAL), "explore", str(store), "--port", "0", "--no-browser", *options]
+    with serving(argv) as url:
+        yield url

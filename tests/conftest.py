@@ -200,7 +200,10 @@ class S3:
     def store(self, path: str = "") -> Any:
         import obstore
 
-        return obstore.store.from_url(self.url(path) if path else f"s3://{self.bucket}")
+        # The server itself, whatever AWS_ENDPOINT_URL says: a test's own look at the bucket
+        # never goes through the fault proxy that dpfractal's requests may be sent through.
+        url = self.url(path) if path else f"s3://{self.bucket}"
+        return obstore.store.from_url(url, endpoint=self.endpoint)
 
     def objects(self, prefix: str = "") -> dict[str, bytes]:
         """Every object under a prefix, by key relative to it."""

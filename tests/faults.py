@@ -65,24 +65,26 @@ class Faults:
             self._outage = (self._requests + after, seconds)
             self.outage_until = 0.0
 
-    def draw(self, method: str, path: str) -> str | None:
-        """The fault (if any) for one request."""
+    def draw(self, method: str, path: str) -> tuple[str | None, float]:
+        """The fault (if any) for one request, and how long it waits first (a latency spike),
+        both drawn from the seeded generator at once, under the lock."""
         with self._lock:
             self._requests += 1
             if self._outage is not None and self._requests > self._outage[0]:
                 self.outage_until = time.monotonic() + self._outage[1]
                 self._outage = None
         if time.monotonic() < self.outage_until:
-            return "outage"
+            return "outage", 0.0
         if method not in self.methods or (self.only_keys and self.only_keys not in path):
-            return None
+            return None, 0.0
         with self._lock:
             for name in ("slowdown", "reset", "latency", "ambiguous_put"):
                 if name == "ambiguous_put" and method != "PUT":
                     continue
                 if self._random.random() < getattr(self, name):
-                    return name
-        return None
+                    wait = self._random.uniform(*self.latency_s) if name == "latency" else 0.0
+                    return name, wait
+        return None, 0.0
 
     def count(self, name: str) -> None:
         with self._lock:
@@ -126,7 +128,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _handle(self) -> None:
         faults = self.server.faults
-        fault = faults.draw(self.command, self.path)
+        fault, wait_s = faults.draw(self.command, self.path)
         if fault is not None:
             faults.count(fault)
         if fault == "outage":
@@ -144,7 +146,7 @@ class _Handler(BaseHTTPRequestHandler):
             self.wfile.write(_SLOWDOWN)
             return
         if fault == "latency":
-            time.sleep(faults._random.uniform(*faults.latency_s))
+            time.sleep(wait_s)
         answer = self._forward()
         if answer is None or fault == "ambiguous_put":
             # The server has the write (or never answered); the client hears nothing until it

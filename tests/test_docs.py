@@ -12,7 +12,6 @@ from __future__ import annotations
 import io
 import os
 import re
-import signal
 import subprocess
 import sys
 import urllib.request
@@ -69,38 +68,19 @@ def _environment() -> dict[str, str]:
 def _fetch_explorer(command: str, root: Path) -> dict[str, str]:
     """Start `explore` as the page says, on any free port and without a browser: its page, and
     the text of its widgets as a Bokeh client (a real session over the websocket) receives it."""
-    process = subprocess.Popen(
-        ["bash", "-c", f"exec {command} --no-browser --port 0"],
-        cwd=root,
-        env=_environment(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
-    try:
-        lines = []
-        for line in process.stdout:
-            lines.append(line)
-            if line.startswith("explorer at "):
-                break
-        else:
-            raise AssertionError("the explorer did not start:\n" + "".join(lines))
-        url = line.split()[2]
+    from bokeh.client import pull_session
+    from bokeh.models import Div
+    from browser import serving
+
+    argv = ["bash", "-c", f"exec {command} --no-browser --port 0"]
+    with serving(argv, cwd=root, env=_environment()) as url:
         assert url.startswith("http://127.0.0.1:")
         with urllib.request.urlopen(url, timeout=60) as response:
             assert response.status == 200
             page = response.read().decode()
-        from bokeh.client import pull_session
-        from bokeh.models import Div
-
         with pull_session(url=url) as session:
             texts = [div.text for div in session.document.select({"type": Div})]
-        return {"page": page, "texts": "\n".join(texts)}
-    finally:
-        os.killpg(process.pid, signal.SIGTERM)
-        process.wait(timeout=60)
-        process.stdout.close()
+    return {"page": page, "texts": "\n".join(texts)}
 
 
 def _run(argv: list[str], root: Path, what: str) -> None:

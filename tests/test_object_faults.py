@@ -41,7 +41,8 @@ def _config(tmp_path: Path, store: str, name: str, **sections) -> Path:
 
 @pytest.fixture
 def proxy(s3: S3, monkeypatch: pytest.MonkeyPatch) -> Iterator[FaultProxy]:
-    """The proxy in front of the bucket's server; every S3 client here is pointed at it."""
+    """The proxy in front of the bucket's server; dpfractal's S3 clients are pointed at it (the
+    test's own looks, through conftest.S3, go to the server)."""
     with FaultProxy(s3.endpoint) as running:
         monkeypatch.setenv("AWS_ENDPOINT_URL", running.endpoint)
         yield running
@@ -53,11 +54,6 @@ def reference(tmp_path: Path) -> Path:
     config = _config(tmp_path, str(tmp_path / "local.zarr"), "local")
     assert main(["run", str(config)]) == 0
     return tmp_path / "local.zarr"
-
-
-def _direct(s3: S3, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Look at the bucket past the proxy, as the test's own check."""
-    monkeypatch.setenv("AWS_ENDPOINT_URL", s3.endpoint)
 
 
 # Each fault at a rate that hits a tiny job's few hundred requests many times.
@@ -76,7 +72,6 @@ def test_run_verify_extend_and_reads_through_a_faulty_store_give_the_fault_free_
     proxy: FaultProxy,
     reference: Path,
     tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     proxy.inject(Faults(**FAULTS[kind], seed=len(kind)))
@@ -87,7 +82,6 @@ def test_run_verify_extend_and_reads_through_a_faulty_store_give_the_fault_free_
     faulty_map = open_map(url)["flip_time"].values  # the explorer's and render's read path
     assert main(["extend", url, "--t-max", "5", "--workers", "0"]) == 0
     hit = proxy.faults.counts[kind]
-    _direct(s3, monkeypatch)
     assert hit > 0, f"no {kind} was injected"
     assert "Traceback" not in capsys.readouterr().err
     local = open_map(reference)["flip_time"].values
@@ -101,7 +95,6 @@ def test_a_short_outage_is_ridden_out_and_a_long_one_is_one_line_exit_1_then_res
     proxy: FaultProxy,
     reference: Path,
     tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     url = s3.url("outage.zarr")
@@ -111,11 +104,9 @@ def test_a_short_outage_is_ridden_out_and_a_long_one_is_one_line_exit_1_then_res
     proxy.faults.outage(1.5)
     assert main(["run", str(config)]) == 0
     assert proxy.faults.counts["outage"] > 0
-    _direct(s3, monkeypatch)
     assert s3.chunk_bytes("outage.zarr") == chunk_bytes(reference)
     tiles = sorted(key for key in s3.objects("outage.zarr") if key.startswith("status/c/"))
     obstore.delete(s3.store("outage.zarr"), tiles[::2])  # every other tile to do again
-    monkeypatch.setenv("AWS_ENDPOINT_URL", proxy.endpoint)
     capsys.readouterr()
     proxy.faults.outage(60, after=30)  # mid-way through the resume
     assert main(["resume", url]) == 1
@@ -124,12 +115,9 @@ def test_a_short_outage_is_ridden_out_and_a_long_one_is_one_line_exit_1_then_res
     assert url in err and "failed" in err and "retry budget" in err
     assert "Debug" not in err and "source:" not in err
     proxy.faults.outage(0)
-    _direct(s3, monkeypatch)
     kept = {key for key in s3.objects("outage.zarr") if key.startswith("status/c/")}
     assert set(tiles[1::2]) <= kept  # the finished tiles are still there
-    monkeypatch.setenv("AWS_ENDPOINT_URL", proxy.endpoint)
     assert main(["resume", url]) == 0
-    _direct(s3, monkeypatch)
     assert s3.chunk_bytes("outage.zarr") == chunk_bytes(reference)
 
 
@@ -219,7 +207,6 @@ def test_ten_runs_under_each_fault_at_random_moments_end_with_the_fault_free_byt
     proxy: FaultProxy,
     reference: Path,
     tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     expected = chunk_bytes(reference)
     for seed in range(10):
@@ -227,11 +214,9 @@ def test_ten_runs_under_each_fault_at_random_moments_end_with_the_fault_free_byt
         faults = Faults(**FAULTS.get(kind, {}), seed=seed)
         if kind == "outage":  # 0.5 to 6 s, starting anywhere in the first few hundred requests
             faults.outage(draw.uniform(0.5, 6.0), after=draw.randrange(300))
-        monkeypatch.setenv("AWS_ENDPOINT_URL", proxy.endpoint)
         proxy.inject(faults)
         url = s3.url(f"{kind}-{seed}.zarr")
         config = _config(tmp_path, url, f"{kind}-{seed}", store_options=QUICK)
         if main(["run", str(config)]) != 0:
             assert main(["resume", url]) == 0, f"seed {seed}: the one resume did not finish"
-        _direct(s3, monkeypatch)
         assert s3.chunk_bytes(f"{kind}-{seed}.zarr") == expected, f"seed {seed}"
