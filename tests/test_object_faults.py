@@ -66,7 +66,7 @@ FAULTS = {
 
 
 @pytest.mark.parametrize("kind", sorted(FAULTS))
-def test_run_verify_extend_and_reads_through_a_faulty_store_give_the_fault_free_bytes(
+def test_run_resume_verify_extend_and_reads_through_a_faulty_store_give_the_fault_free_bytes(
     kind: str,
     s3: S3,
     proxy: FaultProxy,
@@ -78,6 +78,9 @@ def test_run_verify_extend_and_reads_through_a_faulty_store_give_the_fault_free_
     url = s3.url("faulty.zarr")
     config = _config(tmp_path, url, "faulty", store_options=QUICK)
     assert main(["run", str(config)]) == 0
+    tiles = sorted(key for key in s3.objects("faulty.zarr") if key.startswith("status/c/"))
+    obstore.delete(s3.store("faulty.zarr"), tiles[::3])  # a third of the tiles to do again
+    assert main(["resume", url]) == 0
     assert main(["verify", url, "--recompute", "0.25"]) == 0
     faulty_map = open_map(url)["flip_time"].values  # the explorer's and render's read path
     assert main(["extend", url, "--t-max", "5", "--workers", "0"]) == 0
