@@ -99,6 +99,9 @@ def _reset(connection: socket.socket) -> None:
 
 class _Handler(BaseHTTPRequestHandler):
     protocol_version = "HTTP/1.1"
+    # Headers and body leave in separate writes: with Nagle's algorithm the body would wait on
+    # the client's delayed ACK (tens of ms a request), which is the proxy's cost, not a fault.
+    disable_nagle_algorithm = True
     server: _Server
 
     def log_message(self, format: str, *args: object) -> None:  # noqa: A002
@@ -107,6 +110,8 @@ class _Handler(BaseHTTPRequestHandler):
     def _upstream(self) -> http.client.HTTPConnection:
         if getattr(self, "_connection", None) is None:
             self._connection = http.client.HTTPConnection(*self.server.upstream, timeout=30)
+            self._connection.connect()
+            self._connection.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         return self._connection
 
     def _forward(self) -> tuple[int, str, list[tuple[str, str]], bytes] | None:
