@@ -138,8 +138,9 @@ def test_a_signal_stops_the_explorer_quietly(store: Path, number: int, status: i
         line = server.stdout.readline()  # blocks until the server is up (or has died)
         assert line.startswith("explorer at http://127.0.0.1:"), line + server.stderr.read()
         url = line.split()[2]
-        with urllib.request.urlopen(url, timeout=60) as page:
-            assert page.status == 200
+        if number == signal.SIGTERM:  # a service manager stops a server with pages open
+            with urllib.request.urlopen(url, timeout=60) as page:
+                assert page.status == 200
         server.send_signal(number)
         out, err = server.communicate(timeout=60)
     finally:

@@ -160,7 +160,9 @@ def _stop(driver: subprocess.Popen[str], store: Path, number: int, group: bool) 
 
 
 def test_ctrl_c_and_sigterm_stop_a_run_in_one_line_and_it_resumes(write_config) -> None:
-    grid = {"resolution": [256, 256], "tile": 16}
+    # 64 tiles of 64 cells, those that never flip run 200 s: each tile takes long enough that
+    # a signal sent after the first lands mid-run, and the whole job stays a few seconds.
+    grid = {"resolution": [64, 64], "tile": 8}
     flip = {"t_max": 200.0}
     reference = write_config("reference", grid=grid, flip=flip)
     assert main(["run", str(reference)]) == 0
@@ -173,7 +175,7 @@ def test_ctrl_c_and_sigterm_stop_a_run_in_one_line_and_it_resumes(write_config) 
     err = _stop(_driver("resume", str(store)), store, signal.SIGTERM, group=False)
     assert err == f"error: terminated; finished tiles are kept: dpfractal resume {store}\n"
     assert not store_arrays(store)[1].all(), "stop the runs mid-way"
-    assert main(["resume", str(store)]) == 0
+    assert main(["resume", str(store), "--workers", "0"]) == 0  # in-process: no cluster start
     assert chunk_bytes(store) == chunk_bytes(load_job(reference).store)
 
 

@@ -48,7 +48,9 @@ def _reap(kernel: subprocess.Popen[bytes]) -> None:
     kernel.wait(timeout=60)
 
 
-@pytest.mark.parametrize("where", ["local", "s3"])
+# On S3 it is slow (a second kernel, a moto round trip per chunk); test_object_store.py opens
+# an S3 store as a notebook does in the default suite.
+@pytest.mark.parametrize("where", ["local", pytest.param("s3", marks=pytest.mark.slow)])
 def test_explore_notebook_executes_top_to_bottom(
     where: str, tmp_path: Path, kernel_name: str, monkeypatch: pytest.MonkeyPatch, request
 ) -> None:

@@ -304,20 +304,21 @@ def test_an_endpoint_that_never_answers_is_one_line_exit_1_once_the_retry_budget
 def test_submit_to_s3_survives_a_killed_worker(
     s3: S3, tmp_path: Path, dask_cluster: DaskCluster, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    grid = {"resolution": [128, 128], "tile": 8}
+    grid = {"resolution": [64, 64], "tile": 8}
     flip = {"pendulum": "second", "angle": "pi", "t_max": 10.0}
     local = tmp_path / "local.zarr"
     assert main(["run", str(_config(tmp_path, str(local), "local", grid=grid, flip=flip))]) == 0
     url = s3.url("submitted.zarr")
     config = _config(tmp_path, url, grid=grid, flip=flip)
     assert main(["submit", str(config), "--scheduler", dask_cluster.address]) == 0
-    assert "submitted 128 tasks" in capsys.readouterr().out
-    # Kill one worker once tiles land; dask reschedules its tasks on the other.
-    wait_for(lambda: any("status/c/" in key for key in s3.objects("submitted.zarr")), 60, "a tile")
+    assert "submitted 32 tasks" in capsys.readouterr().out
+    # Kill one worker once tiles land; dask reschedules its tasks on the other. (The waits look
+    # at one listing of the done markers, not at every object's bytes.)
+    plan = plan_tiles(load_job(config).grid)
+    wait_for(lambda: len(done_tiles(open_store(url), plan)) > 0, 60, "a tile")
     victim = dask_cluster.workers[0]
     os.kill(victim.pid, signal.SIGKILL)
     victim.wait()
-    plan = plan_tiles(load_job(config).grid)
     wait_for(lambda: len(done_tiles(open_store(url), plan)) == len(plan), 120, "every tile")
     assert s3.chunk_bytes("submitted.zarr") == chunk_bytes(local)
     assert main(["status", url]) == 0
