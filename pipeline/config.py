@@ -36,6 +36,7 @@ from pipeline.config_file import describe_errors, read_config_file, resolve_path
 from pipeline.errors import ConfigError
 from pipeline.locations import Location, parse_location, public_options
 from pipeline.metric_config import DEFAULT_METRICS, Certainty, MetricName, check_metrics
+from pipeline.sweep_settings import SweepAxes, parse_sweep, sweep_spec, swept_physics
 
 # The kernels (numba) are imported by the methods that need them, not to read a config: a
 # config error is reported without loading numba (tests/test_startup.py).
@@ -196,6 +197,8 @@ class Job(_Model):
     store_options: dict[str, StoreOption] = Field(default={}, repr=False)  # may hold secrets
     cluster: Cluster = Cluster(workers="auto")
     zooms: dict[str, Zoom] = {}
+    # Maps over one or two physical parameters, one store (pipeline/sweep_settings.py).
+    sweep: Annotated[SweepAxes | None, BeforeValidator(parse_sweep)] = None
 
     @field_validator("store", mode="before")
     @classmethod
@@ -210,6 +213,10 @@ class Job(_Model):
         config["store_options"] = public_options(self.store_options)
         if "certainty" not in self.metrics:
             del config["certainty"]  # its settings are not the job's unless it is chosen
+        if self.sweep is None:
+            del config["sweep"]  # a job without a sweep saves what it always saved
+        for name in swept_physics(self.sweep):
+            del config["physics"][name]  # the sweep's values, not physics', are the maps'
         return config
 
     def result_spec(self) -> dict[str, Any]:
@@ -221,14 +228,20 @@ class Job(_Model):
             physics["length2"] if physics["length2"] is not None else physics["length"]
         )
         grid = self.grid.model_dump(mode="json", exclude={"tile"})
-        return {
-            "physics": physics,
-            "flip": self.flip.model_dump(mode="json"),
-            "grid": grid,
-            # The tolerances actually used, so a change of the kernel's defaults is a change
-            # of the result (a store made with other defaults is not resumed).
-            "integrator": self.integrator.effective(self.flip.pendulum),
-        } | self._metrics_spec()
+        for name in swept_physics(self.sweep):
+            del physics[name]  # each map's value is in the sweep
+        return (
+            {
+                "physics": physics,
+                "flip": self.flip.model_dump(mode="json"),
+                "grid": grid,
+                # The tolerances actually used, so a change of the kernel's defaults is a change
+                # of the result (a store made with other defaults is not resumed).
+                "integrator": self.integrator.effective(self.flip.pendulum),
+            }
+            | self._metrics_spec()
+            | sweep_spec(self.sweep)
+        )
 
     def _metrics_spec(self) -> dict[str, Any]:
         # Left out for the default, so a flip-time-only job keeps the hash it always had.

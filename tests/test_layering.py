@@ -28,7 +28,9 @@ CORE = {
     "chaos_settings",
     "cluster_settings",
     "metric_config",
+    "sweep_settings",
     "config",
+    "sweep_maps",
 }
 WINGS: dict[str, set[str]] = {
     "errors": set(),
@@ -38,6 +40,7 @@ WINGS: dict[str, set[str]] = {
     "chaos_settings": set(),
     "cluster_settings": set(),
     "metric_config": set(),
+    "sweep_settings": set(),
     "config": {
         "errors",
         "angles",
@@ -46,7 +49,9 @@ WINGS: dict[str, set[str]] = {
         "chaos_settings",
         "cluster_settings",
         "metric_config",
+        "sweep_settings",
     },
+    "sweep_maps": {"config", "sweep_settings"},
     "tiling": CORE,
     "metrics": CORE | {"tiling"},
     "store": CORE | {"tiling", "metrics"},

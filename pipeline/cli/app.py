@@ -35,6 +35,7 @@ from pipeline.cli import (
     horizons,
     jobs,
     pictures,
+    sweeps,
     verify,
     video,
     zoom,
@@ -170,6 +171,7 @@ for module in (
     experiments,
     chaos,
     dimension,
+    sweeps,
 ):
     for command, example in module.COMMANDS:
         app.command(epilog=f"Example:  {example}", short_help=_summary(command))(

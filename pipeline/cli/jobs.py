@@ -47,6 +47,7 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     import kernels
     from pipeline.compute import cluster_client, run_job
     from pipeline.compute.cluster import choose_cluster
+    from pipeline.compute.sweeps import run_sweep
     from pipeline.compute.warmup import job_kernels, warm_up
     from pipeline.errors import Interrupted
     from pipeline.locations import location_name
@@ -77,7 +78,8 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
                 count = "cells" if extending else "tasks"
                 label = location_name(job.store)
                 with JobProgress(label, count=count) as progress:
-                    summaries.append(run_job(job, client, progress))
+                    runner = run_job if job.sweep is None else run_sweep
+                    summaries.append(runner(job, client, progress))
             except Interrupted as exc:
                 exc.store = str(job.store)
                 raise
@@ -149,6 +151,10 @@ def status(
     from pipeline.tiling import plan_tiles
 
     job = saved_job(store)
+    if job.sweep is not None:
+        from pipeline.cli.sweeps import sweep_status
+
+        return sweep_status(job)
     plan = plan_tiles(job.grid)
     done = done_tiles(job_store(job), plan)
     n_rows, n_cols = job.grid.shape

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 __all__ = [
     "colour_scale",
     "default_out",
+    "draw_sweep",
     "open_store_map",
     "reads_store",
     "stem",
@@ -45,6 +46,9 @@ def reads_store(command: Callable[..., None]) -> Callable[..., None]:
         from pipeline.store import damaged_reads  # zarr: when the command runs, not for --help
 
         with damaged_reads(str(store)):
+            if _holds_sweep(store):  # a family of maps: render draws it, the others refuse
+                _sweep_instead(command.__name__, store, kwargs)
+                return
             command(store, *args, **kwargs)
 
     return run
@@ -85,3 +89,43 @@ def open_store_map(store: Location | str) -> tuple[list[xr.Dataset], MapInfo]:
 
     levels = open_levels(store)
     return levels, read_map_info(levels[0])
+
+
+def _holds_sweep(store: Location | str) -> bool:
+    from pipeline.store import StoreError, open_store
+    from pipeline.store.layout import read_attributes
+
+    try:
+        config = read_attributes(open_store(store_option(str(store), "STORE"))).get("config")
+    except StoreError:
+        return False  # not a dpfractal store: the command's own reader says why
+    return isinstance(config, dict) and config.get("sweep") is not None
+
+
+def _sweep_instead(command: str, store: Location | str, options: dict[str, Any]) -> None:
+    if command != "render" or options.get("metric", "flip_time") != "flip_time":
+        raise CommandError(
+            f"{store} holds a sweep of maps: `dpfractal render` draws them (flip times) and "
+            f"`dpfractal sweep-summary` measures them; {command} takes one map"
+        )
+    draw_sweep(store, options.get("out"), options["scheme"], options["cmap"], options["span"])
+
+
+def draw_sweep(store: Location | str, out: Path | None, scheme: str, cmap: str, span: Any) -> None:
+    """One PNG per map of a sweep on a shared colour scale, and a contact sheet of them all,
+    labelled with their values."""
+    from pipeline.cli.progress import terminal
+    from pipeline.pictures import SCHEMES
+    from pipeline.pictures.sweeps import read_maps, shared_scale, write_sweep_renders
+    from pipeline.store import saved_job
+
+    job = saved_job(store_option(str(store), "STORE"))
+    if scheme not in SCHEMES:
+        raise CommandError(f"--scheme: expected one of {', '.join(SCHEMES)}, got {scheme!r}")
+    span = None if span is None or None in span else span
+    try:
+        scale = shared_scale(read_maps(job), scheme, cmap, span)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise CommandError(f"--{exc}") from None
+    for path in write_sweep_renders(job, default_out(store, out), stem(store), scale):
+        terminal().print(f"wrote {path}")

@@ -123,8 +123,10 @@ def choose_cluster(cluster: Cluster, jobs: Sequence[Job] = ()) -> Cluster:
     if cluster.workers != AUTO:
         return cluster
     from pipeline.compute.scheduler import estimate_work
+    from pipeline.compute.sweeps import sweep_work
 
-    if jobs and sum(estimate_work(job) for job in jobs) <= IN_PROCESS_WORK:
+    work = sum(estimate_work(job) if job.sweep is None else sweep_work(job) for job in jobs)
+    if jobs and work <= IN_PROCESS_WORK:
         return Cluster(workers=0)
     return Cluster(workers=local_cpus())
 

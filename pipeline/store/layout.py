@@ -42,6 +42,7 @@ from pipeline.metrics import (
 from pipeline.store.backend import StoreBackend, job_store
 from pipeline.store.errors import StoreError
 from pipeline.store.retries import StoreUnavailable
+from pipeline.sweep_settings import sweep_dims, sweep_shape
 from pipeline.tiling import axis_centres
 
 if TYPE_CHECKING:
@@ -119,6 +120,9 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
 
     store = job_store(job)
     n_rows, n_cols = job.grid.shape
+    # A sweep's parameters lead, one map per chunk along them; a job without a sweep has none.
+    sweep = job.sweep or {}
+    lead_dims, lead_shape = sweep_dims(sweep), sweep_shape(sweep)
 
     def create_root() -> None:
         # A tag, which tells an interrupted creation from a foreign zarr store, and the config,
@@ -133,17 +137,22 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
         # One chunk per tile, a cell's fields (if it has several) in it too.
         zarr.open_group(store.zarr_root(), mode="r+").create_array(
             spec.name,
-            shape=(n_rows, n_cols, *spec.cell_shape),
-            chunks=(*job.grid.tile_shape, *spec.cell_shape),
+            shape=(*lead_shape, n_rows, n_cols, *spec.cell_shape),
+            chunks=(*(1 for _ in lead_shape), *job.grid.tile_shape, *spec.cell_shape),
             dtype=spec.dtype,
             fill_value=spec.fill_value,
             compressors=chunk_codecs(),
-            dimension_names=("theta2", "theta1", *(("field",) if spec.fields else ())),
+            dimension_names=(
+                *lead_dims,
+                "theta2",
+                "theta1",
+                *(("field",) if spec.fields else ()),
+            ),
             attributes=spec.attributes(),
         )
 
     def create_coordinate(name: str) -> None:
-        values = axis_centres(job.grid)[name]
+        values = (axis_centres(job.grid) | _sweep_coordinates(job))[name]
         coordinate = zarr.open_group(store.zarr_root(), mode="r+").create_array(
             name,
             shape=values.shape,
@@ -152,7 +161,7 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
             fill_value=np.nan,
             compressors=chunk_codecs(),
             dimension_names=(name,),
-            attributes={"units": "rad", "long_name": f"initial {name}, cell centre"},
+            attributes=_coordinate_attributes(name),
         )
         coordinate[:] = values
 
@@ -170,8 +179,25 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
         group.update_attributes(_attributes(job, kernel_version))
 
     arrays = [lambda spec=spec: create_grid_array(spec) for spec in store_arrays(job)]
-    coordinates = [lambda name=name: create_coordinate(name) for name in COORDINATES]
+    names = (*COORDINATES, *lead_dims)
+    coordinates = [lambda name=name: create_coordinate(name) for name in names]
     return [create_root, *arrays, *coordinates, consolidate, mark_created]
+
+
+def _sweep_coordinates(job: Job) -> dict[str, np.ndarray]:
+    # A sweep's values along its leading dimensions (none without a sweep).
+    sweep = job.sweep or {}
+    return {
+        name: np.asarray(values, dtype=np.float64)
+        for name, values in zip(sweep_dims(sweep), sweep.values(), strict=True)
+    }
+
+
+def _coordinate_attributes(name: str) -> dict[str, str]:
+    if name in COORDINATES:
+        return {"units": "rad", "long_name": f"initial {name}, cell centre"}
+    units = {"g": "m/s^2", "length": "m", "length2": "m", "mass": "kg", "mass2": "kg"}
+    return {"units": units[name], "long_name": f"physics.{name}, swept"}
 
 
 def create_store(job: Job, kernel_version: str) -> None:

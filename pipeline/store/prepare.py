@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
+import shutil
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from pipeline.config import Job, load_job
-from pipeline.metrics import DONE_ARRAY
-from pipeline.store.backend import StoreLocation, job_store, open_store
+from pipeline.metrics import CONTINUATION, DONE_ARRAY
+from pipeline.store.backend import LocalBackend, StoreLocation, job_store, open_store
 from pipeline.store.errors import StoreError, StoreMismatch
 from pipeline.store.layout import (
     CREATED_MARKER,
@@ -17,10 +21,12 @@ from pipeline.store.layout import (
     create_store,
     is_interrupted,
     read_attributes,
+    store_arrays,
 )
 
 __all__ = [
     "LOCK_WAIT_S",
+    "check_room",
     "check_store",
     "is_locked",
     "lock_store",
@@ -91,7 +97,7 @@ def store_differences(job: Job, kernel_version: str) -> list[str]:
     import zarr
 
     status = zarr.open_array(store.zarr_root(read_only=True), path=DONE_ARRAY, mode="r")
-    chunks = tuple(status.chunks)
+    chunks = tuple(status.chunks)[-2:]  # a sweep's leading dimensions are one map a chunk
     if chunks != job.grid.tile_shape:
         lines.append(
             f"grid.tile: store has {list(reversed(chunks))}, config has {list(job.grid.tile)}"
@@ -147,7 +153,38 @@ def check_store(job: Job, kernel_version: str) -> bool:
         return False
     if store.exists() and any(not _is_root_leftover(name) for name in store.entries()):
         raise StoreError(f"{store.location} exists, is not empty and is not a dpfractal store")
+    if job.sweep is not None:
+        check_room(job)
     return True
+
+
+def check_room(job: Job) -> None:
+    """StoreError when a sweep's maps, uncompressed, need more than the disk has free.
+
+    The saved integrator states are left out: NaN on every cell that flipped or cannot, they
+    compress to almost nothing. Object stores are not checked (they report no free space).
+    """
+    store = job_store(job)
+    if not isinstance(store, LocalBackend):
+        return
+    n_rows, n_cols = job.grid.shape
+    per_cell = sum(
+        np.dtype(spec.dtype).itemsize * math.prod(spec.cell_shape)
+        for spec in store_arrays(job)
+        if spec.name != CONTINUATION
+    )
+    maps = math.prod(len(values) for values in (job.sweep or {}).values())
+    need = maps * n_rows * n_cols * per_cell
+    folder = store.path
+    while not folder.exists():
+        folder = folder.parent
+    free = shutil.disk_usage(folder).free
+    if need > free:
+        raise StoreError(
+            f"sweep: {maps} maps of {n_cols} x {n_rows} cells need about {need / 1e9:,.1f} GB, "
+            f"more than the {free / 1e9:,.1f} GB free at {folder}; sweep fewer values or "
+            "a coarser grid"
+        )
 
 
 def _longer_horizon(job: Job, differences: list[str]) -> str | None:

@@ -22,8 +22,11 @@ def write_tile(
     values: Mapping[str, npt.NDArray],
     arrays: Sequence[ArraySpec],
     mirror: Tile | None = None,
+    map_index: tuple[int, ...] = (),
 ) -> None:
     """Write one tile (and its point mirror, values flipped on both axes): data, then marker.
+
+    `map_index` is the map's index along a sweep's leading dimensions (none without a sweep).
 
     `values` holds each array of `arrays` in the tile's shape. Every array but the done marker
     is written at once (their chunks are independent: one zarr event-loop round, IO and
@@ -37,8 +40,8 @@ def write_tile(
     root = open_store(location).zarr_root()
     data = [spec for spec in arrays if spec.name != DONE_ARRAY]
     marker = [spec for spec in arrays if spec.name == DONE_ARRAY]
-    sync(_write_arrays(root, data, tile, values, mirror))
-    sync(_write_arrays(root, marker, tile, values, mirror))
+    sync(_write_arrays(root, data, tile, values, mirror, map_index))
+    sync(_write_arrays(root, marker, tile, values, mirror, map_index))
 
 
 async def _write_arrays(
@@ -47,6 +50,7 @@ async def _write_arrays(
     tile: Tile,
     values: Mapping[str, npt.NDArray],
     mirror: Tile | None,
+    map_index: tuple[int, ...] = (),
 ) -> None:
     # Open every array, then write every chunk, each step concurrently.
     import asyncio
@@ -59,9 +63,10 @@ async def _write_arrays(
     writes = []
     for spec, array in zip(specs, opened, strict=True):
         data = np.asarray(values[spec.name], dtype=spec.dtype)
-        writes.append(array.setitem((tile.rows, tile.cols), data))
+        writes.append(array.setitem((*map_index, tile.rows, tile.cols), data))
         if mirror is not None:
-            writes.append(array.setitem((mirror.rows, mirror.cols), mirror_values(data, spec)))
+            where = (*map_index, mirror.rows, mirror.cols)
+            writes.append(array.setitem(where, mirror_values(data, spec)))
     await asyncio.gather(*writes)
 
 
@@ -76,7 +81,9 @@ def mirror_values(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
     return np.where(np.isnan(flipped), flipped, signed)
 
 
-def done_tiles(location: StoreLocation, plan: Sequence[Tile]) -> list[Tile]:
+def done_tiles(
+    location: StoreLocation, plan: Sequence[Tile], map_index: tuple[int, ...] = ()
+) -> list[Tile]:
     """The tiles of `plan` whose done-marker chunk exists, from one listing of its keys.
 
     One tile is one chunk, written whole by one task after every other array of the tile, and
@@ -86,10 +93,14 @@ def done_tiles(location: StoreLocation, plan: Sequence[Tile]) -> list[Tile]:
     written is for `dpfractal verify` to find.
     """
     written = set()
-    for key in open_store(location).keys(f"{DONE_ARRAY}/c"):
+    # A sweep's map: status/c/K[/L]/ROW/COL, the map's index first.
+    lead = [str(i) for i in map_index]
+    prefix = "/".join([DONE_ARRAY, "c", *lead])
+    for key in open_store(location).keys(prefix):
         parts = key.split("/")  # status/c/ROW/COL
-        if len(parts) == 4 and parts[2].isdigit() and parts[3].isdigit():
-            written.add((int(parts[2]), int(parts[3])))
+        row, col = parts[-2:]
+        if len(parts) == 4 + len(lead) and parts[2:-2] == lead and row.isdigit() and col.isdigit():
+            written.add((int(row), int(col)))
     return [tile for tile in plan if (tile.row, tile.col) in written]
 
 
@@ -99,7 +110,10 @@ def last_advanced(location: StoreLocation) -> datetime | None:
 
 
 def read_tile(
-    location: StoreLocation, tile: Tile, arrays: Sequence[ArraySpec]
+    location: StoreLocation,
+    tile: Tile,
+    arrays: Sequence[ArraySpec],
+    map_index: tuple[int, ...] = (),
 ) -> tuple[dict[str, npt.NDArray], dict[str, str]]:
     """One tile of each array, and why each array that could not be read failed.
 
@@ -116,7 +130,7 @@ def read_tile(
     for spec in _marker_first(arrays):
         try:
             array = zarr.open_array(root, path=spec.name, mode="r")
-            values[spec.name] = np.asarray(array[tile.rows, tile.cols])
+            values[spec.name] = np.asarray(array[(*map_index, tile.rows, tile.cols)])
         except StoreUnavailable:
             raise  # the store did not answer: that is no damage
         except Exception as exc:  # noqa: BLE001 - every way a chunk fails to decode is damage
@@ -127,7 +141,10 @@ def read_tile(
 
 
 def clear_tiles(
-    location: StoreLocation, tiles: Sequence[Tile], arrays: Sequence[ArraySpec]
+    location: StoreLocation,
+    tiles: Sequence[Tile],
+    arrays: Sequence[ArraySpec],
+    map_index: tuple[int, ...] = (),
 ) -> None:
     """Mark tiles not computed: the done marker first, then every other array's fill value.
 
@@ -141,7 +158,7 @@ def clear_tiles(
         array = zarr.open_array(root, path=spec.name, mode="r+")
         for tile in tiles:
             empty = np.full((*tile.shape, *spec.cell_shape), spec.fill_value, dtype=spec.dtype)
-            array[tile.rows, tile.cols] = empty
+            array[(*map_index, tile.rows, tile.cols)] = empty
 
 
 def _marker_first(arrays: Sequence[ArraySpec]) -> list[ArraySpec]:

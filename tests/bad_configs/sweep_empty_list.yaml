@@ -1,0 +1,6 @@
+# expect: sweep: physics.mass2: is an empty list
+physics: {model: point}
+flip: {pendulum: second, angle: pi, t_max: 3.0}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+store: out.zarr
+sweep: {physics.mass2: []}

@@ -1,0 +1,6 @@
+# expect: sweep: 'physics.model' is not a parameter a sweep can vary
+physics: {model: point}
+flip: {pendulum: second, angle: pi, t_max: 3.0}
+grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [16, 16], tile: 8}
+store: out.zarr
+sweep: {physics.model: [point, rod]}
