@@ -172,3 +172,36 @@ def test_a_killed_sweep_resumes_to_identical_bytes(tmp_path: Path) -> None:
     assert main(["status", str(job.store)]) == 0
     assert main(["resume", str(job.store)]) == 0
     assert chunk_bytes(job.store) == chunk_bytes(tmp_path / "reference.zarr")
+
+
+def test_verify_finds_and_repair_recomputes_a_damaged_map_tile(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = _sweep(tmp_path, "sweep", {"physics.mass2": MASSES})
+    assert main(["run", str(config)]) == 0
+    store = tmp_path / "sweep.zarr"
+    before = chunk_bytes(store)
+    assert main(["verify", str(store), "--recompute", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "24 intact, 0 pending" in out and "24 recomputed: all bit-identical" in out
+    # One chunk of the second map (mass2 = 2) damaged, as a bit flip or a torn write leaves it.
+    damaged = store / "flip_time" / "c" / "1" / "1" / "2"
+    damaged.write_bytes(damaged.read_bytes()[:-3] + b"xyz")
+    assert main(["verify", str(store)]) == 3
+    out = capsys.readouterr().out
+    assert "damaged map (1,), tile (row 1, col 2" in out and "23 intact" in out
+    assert main(["resume", str(store), "--repair"]) == 0
+    assert chunk_bytes(store) == before
+    assert main(["verify", str(store)]) == 0
+
+
+def test_extend_and_submit_refuse_a_sweep(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = _sweep(tmp_path, "sweep", {"physics.mass2": MASSES})
+    assert main(["run", str(config)]) == 0
+    capsys.readouterr()
+    assert main(["extend", str(tmp_path / "sweep.zarr"), "--t-max", "5"]) == 2
+    assert "holds a sweep, which extend cannot yet take on" in capsys.readouterr().err
+    assert main(["submit", str(config), "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "is a sweep" in capsys.readouterr().err

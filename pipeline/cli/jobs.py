@@ -252,6 +252,8 @@ def submit(
     from pipeline.config import Cluster, load_job
 
     job = load_job(config)
+    if job.sweep is not None:
+        raise typer.BadParameter(f"{config} is a sweep: `dpfractal run --scheduler` runs it")
     if store is not None:
         job = job.model_copy(update={"store": store_option(store)})
     with cluster_client(Cluster(scheduler=scheduler)) as client:

@@ -56,6 +56,11 @@ def check_extension(stored: Job, target: Job, kernel_version: str) -> dict[str, 
     extension under way there (to go on with), if any. Reads the store, writes nothing.
     """
     where = stored.store
+    if stored.sweep is not None:
+        raise ExtensionRefused(
+            f"{where} holds a sweep, which extend cannot yet take on: run the sweep again at "
+            f"t_max {target.flip.t_max:g} s into another store"
+        )
     attributes = read_attributes(job_store(stored))
     under_way = extension_under_way(job_store(stored))
     if not (math.isfinite(target.flip.t_max) and target.flip.t_max > 0):

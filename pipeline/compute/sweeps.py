@@ -30,12 +30,20 @@ from pipeline.store import (
     write_tile,
 )
 from pipeline.sweep_maps import map_jobs
-from pipeline.tiling import TileTask, pending_tiles, plan_tasks, plan_tiles
+from pipeline.tiling import Tile, TileTask, pending_tiles, plan_tasks, plan_tiles
 
 if TYPE_CHECKING:
     from distributed import Client
 
-__all__ = ["SweepTask", "compute_sweep_task", "plan_sweep", "run_sweep", "sweep_work"]
+__all__ = [
+    "SweepTask",
+    "compute_sweep_task",
+    "plan_sweep",
+    "run_sweep",
+    "run_sweep_tasks",
+    "sweep_tasks",
+    "sweep_work",
+]
 
 
 @dataclass(frozen=True)
@@ -62,18 +70,30 @@ def _time_scale(job: Job) -> float:
 def plan_sweep(job: Job) -> tuple[int, int, list[SweepTask]]:
     """(tiles in all maps, tiles already done, tasks for the rest, most expensive first)."""
     plan = plan_tiles(job.grid)
+    wanted: list[tuple[tuple[int, ...], Tile]] = []
+    for index, _ in map_jobs(job):
+        wanted += [
+            (index, tile) for tile in pending_tiles(plan, done_tiles(job_store(job), plan, index))
+        ]
+    total = len(plan) * len(map_jobs(job))
+    return total, total - len(wanted), sweep_tasks(job, wanted)
+
+
+def sweep_tasks(job: Job, tiles: Sequence[tuple[tuple[int, ...], Tile]]) -> list[SweepTask]:
+    """Tasks for (map index, tile) pairs of a sweep, most expensive first: each map's mirror
+    pairs among them one task, its island skipped, as its standalone job plans them."""
     tasks: list[SweepTask] = []
-    done_count = 0
     for index, map_job in map_jobs(job):
-        done = done_tiles(job_store(job), plan, index)
-        done_count += len(done)
+        mine = [tile for where, tile in tiles if where == index]
+        if not mine:
+            continue
         skip = skip_mask(map_job, job_metrics(map_job))
         scale = _time_scale(map_job)
-        for task in plan_tasks(map_job.grid, pending_tiles(plan, done), skip):
+        for task in plan_tasks(map_job.grid, mine, skip):
             tasks.append(SweepTask(index, task, task.cost * scale))
     # Stable: equal costs keep map order, then each map's own plan order.
     tasks.sort(key=lambda task: -task.cost)
-    return len(plan) * len(map_jobs(job)), done_count, tasks
+    return tasks
 
 
 def sweep_work(job: Job) -> float:

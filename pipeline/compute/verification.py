@@ -36,7 +36,8 @@ from pipeline.store import (
     store_arrays,
     write_record,
 )
-from pipeline.store.layout import COORDINATES, is_checksummed, present_arrays
+from pipeline.store.layout import COORDINATES, is_checksummed, present_arrays, sweep_coordinates
+from pipeline.sweep_maps import map_jobs
 from pipeline.tiling import Tile, axis_centres, plan_tasks, plan_tiles, tile_centres
 
 if TYPE_CHECKING:  # distributed is imported where a cluster is used, not to be typed
@@ -63,6 +64,7 @@ class TileCheck:
     state: State
     problems: tuple[str, ...] = ()
     recomputed: bool = False
+    map_index: tuple[int, ...] = ()  # of a sweep's map (none without a sweep)
 
     @property
     def points(self) -> int:
@@ -72,7 +74,8 @@ class TileCheck:
     def describe(self) -> str:
         """`tile (row r, col c; cells ...): problem; problem`."""
         t = self.tile
-        where = f"tile (row {t.row}, col {t.col}; cells {t.row_start}:{t.row_stop} x "
+        where = f"map {self.map_index}, " if self.map_index else ""
+        where += f"tile (row {t.row}, col {t.col}; cells {t.row_start}:{t.row_stop} x "
         return where + f"{t.col_start}:{t.col_stop}): " + "; ".join(self.problems)
 
 
@@ -97,37 +100,47 @@ class VerifyReport:
         return sum(check.recomputed for check in self.checks)
 
 
-def check_tile(job: Job, tile: Tile, recompute: bool = False) -> TileCheck:
-    """Read one tile of every array and check it (worker side); optionally recompute it."""
+def check_tile(
+    job: Job, tile: Tile, recompute: bool = False, map_index: tuple[int, ...] = ()
+) -> TileCheck:
+    """Read one tile of every array and check it (worker side); optionally recompute it.
+
+    In a sweep's store, the tile of the map at `map_index`, checked by that map's rules.
+    """
     specs = present_arrays(job_store(job), job)
-    values, errors = read_tile(job_store(job), tile, specs)
+    values, errors = read_tile(job_store(job), tile, specs, map_index)
+    if job.sweep is not None:
+        job = dict(map_jobs(job))[map_index]  # the map's own physics: its island, its values
     if errors:
         problems = tuple(f"{name} cannot be read ({error})" for name, error in errors.items())
-        return TileCheck(tile, "damaged", problems)
+        return TileCheck(tile, "damaged", problems, map_index=map_index)
     status = values[DONE_ARRAY]
     if not status.any():
-        return TileCheck(tile, "pending")  # not computed yet, or its writer was stopped
+        return TileCheck(tile, "pending", map_index=map_index)  # not computed, or stopped
     if not status.all():
-        return TileCheck(tile, "damaged", (f"{int((status == 0).sum())} cells pending",))
+        pending = (f"{int((status == 0).sum())} cells pending",)
+        return TileCheck(tile, "damaged", pending, map_index=map_index)
     theta1, theta2 = tile_centres(job.grid, tile)
     problems = []
     for metric in job_metrics(job):
         if metric.check is not None:
             problems += metric.check(job, theta1, theta2, values)
     if problems or not recompute:
-        return TileCheck(tile, "damaged" if problems else "intact", tuple(problems))
+        state = "damaged" if problems else "intact"
+        return TileCheck(tile, state, tuple(problems), map_index=map_index)
     fresh = compute_tile(job, tile, job_metrics(job))
     for spec in specs:
         stored = values[spec.name].tobytes()
         if np.asarray(fresh[spec.name], dtype=spec.dtype).tobytes() != stored:
             problems.append(f"{spec.name} differs from a fresh computation")
-    return TileCheck(tile, "damaged" if problems else "intact", tuple(problems), recomputed=True)
+    state = "damaged" if problems else "intact"
+    return TileCheck(tile, state, tuple(problems), recomputed=True, map_index=map_index)
 
 
 def _coordinate_problems(job: Job) -> tuple[str, ...]:
     root = open_store(job_store(job)).zarr_root(read_only=True)
     problems = []
-    for name, expected in axis_centres(job.grid).items():
+    for name, expected in (axis_centres(job.grid) | sweep_coordinates(job)).items():
         try:
             stored = np.asarray(zarr.open_array(root, path=name, mode="r")[:])
         except StoreUnavailable:
@@ -154,30 +167,33 @@ def verify_job(
     seed: int | None = None,
 ) -> VerifyReport:
     """Check every tile of the job's store (a `recompute` fraction of them recomputed too)."""
-    plan = plan_tiles(job.grid)
+    # Every tile of every map: a job without a sweep is its one map, at index ().
+    items = [(index, tile) for index, _ in map_jobs(job) for tile in plan_tiles(job.grid)]
     # Before reading anything: tiles landing during the verification are not covered by it.
     advanced = last_advanced(job_store(job))
-    chosen = set(random.Random(seed).sample(plan, round(recompute * len(plan))))
+    chosen = set(random.Random(seed).sample(items, round(recompute * len(items))))
     if progress is not None:
-        progress.start(len(plan), sum(tile.size for tile in plan))
+        progress.start(len(items), sum(tile.size for _, tile in items))
     checks = []
     if client is None:
-        for tile in plan:
-            checks.append(check_tile(job, tile, tile in chosen))
+        for index, tile in items:
+            checks.append(check_tile(job, tile, (index, tile) in chosen, index))
             if progress is not None:
                 progress.advance(checks[-1].points)
     else:
         store = hashlib.sha256(f"{job.store}:{job.result_hash()}".encode()).hexdigest()[:12]
-        flags = [tile in chosen for tile in plan]
+        flags = [item in chosen for item in items]
         keys = [
-            f"dpfractal-verify-{store}-{tile.row}-{tile.col}-{'r' if flag else 'c'}"
-            for tile, flag in zip(plan, flags, strict=True)
+            f"dpfractal-verify-{store}-{''.join(f'{i}-' for i in index)}{tile.row}-{tile.col}-"
+            f"{'r' if flag else 'c'}"
+            for (index, tile), flag in zip(items, flags, strict=True)
         ]
         check = functools.partial(check_tile, job)
-        futures = client.map(check, plan, flags, key=keys, pure=False)
+        tiles, indexes = [tile for _, tile in items], [index for index, _ in items]
+        futures = client.map(check, tiles, flags, indexes, key=keys, pure=False)
         checks = collect(client, futures, progress, RunFailed, job)
     return VerifyReport(
-        checks=tuple(sorted(checks, key=lambda check: check.tile)),
+        checks=tuple(sorted(checks, key=lambda check: (check.map_index, check.tile))),
         checksummed=_checksummed(job),
         coordinate_problems=_coordinate_problems(job),
         map_last_advanced=advanced,
@@ -217,10 +233,12 @@ def mark_pending(job: Job, report: VerifyReport) -> list[Tile]:
                 "tasks there; repair it once they are done"
             )
     tiles = [check.tile for check in report.damaged]
-    clear_tiles(job_store(job), tiles, store_arrays(job))
+    for index in dict.fromkeys(check.map_index for check in report.damaged):
+        damaged = [check.tile for check in report.damaged if check.map_index == index]
+        clear_tiles(job_store(job), damaged, store_arrays(job), index)
     if report.coordinate_problems:
         root = open_store(job_store(job)).zarr_root()
-        for name, values in axis_centres(job.grid).items():
+        for name, values in (axis_centres(job.grid) | sweep_coordinates(job)).items():
             zarr.open_array(root, path=name, mode="r+")[:] = values
     return tiles
 
@@ -234,6 +252,11 @@ def repair_tiles(
     """Compute exactly the damaged tiles of a report again (holding the store's lock)."""
     with lock_store(job_store(job)):
         tiles = mark_pending(job, report)
+        if job.sweep is not None:
+            from pipeline.compute.sweeps import run_sweep_tasks, sweep_tasks
+
+            damaged = [(check.map_index, check.tile) for check in report.damaged]
+            return run_sweep_tasks(job, sweep_tasks(job, damaged), client, progress)
         tasks = plan_tasks(job.grid, tiles, skip_mask(job, job_metrics(job)))
         if progress is not None:
             progress.start(len(tasks), sum(task.points for task in tasks))

@@ -62,6 +62,7 @@ __all__ = [
     "present_arrays",
     "read_attributes",
     "store_arrays",
+    "sweep_coordinates",
 ]
 
 # 3: a horizon per cell and the states of cells still swinging (a map that extends exactly);
@@ -152,7 +153,7 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
         )
 
     def create_coordinate(name: str) -> None:
-        values = (axis_centres(job.grid) | _sweep_coordinates(job))[name]
+        values = (axis_centres(job.grid) | sweep_coordinates(job))[name]
         coordinate = zarr.open_group(store.zarr_root(), mode="r+").create_array(
             name,
             shape=values.shape,
@@ -184,8 +185,8 @@ def creation_steps(job: Job, kernel_version: str) -> list[Callable[[], None]]:
     return [create_root, *arrays, *coordinates, consolidate, mark_created]
 
 
-def _sweep_coordinates(job: Job) -> dict[str, np.ndarray]:
-    # A sweep's values along its leading dimensions (none without a sweep).
+def sweep_coordinates(job: Job) -> dict[str, np.ndarray]:
+    """A sweep's values along its leading dimensions (none without a sweep)."""
     sweep = job.sweep or {}
     return {
         name: np.asarray(values, dtype=np.float64)
