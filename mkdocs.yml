@@ -72,6 +72,7 @@ nav:
       - Make videos: how-to/videos.md
       - Pictures, pyramids and tiles: how-to/pictures.md
       - Measure the boundary's dimension: how-to/dimension.md
+      - Sweep a physical parameter: how-to/sweeps.md
   - Reference:
       - Command line: reference/cli.md
       - Job file: reference/job-schema.md

@@ -114,3 +114,44 @@ def test_sweep_summary_prints_a_row_per_map_and_writes_a_plot(
     assert row[-3] == f"{(status == 1).mean():.1%}"  # the fraction flipping by t_max
     with Image.open(plot) as image:
         assert image.size[0] > 400 and image.size[1] > 200
+
+
+def test_sweep_video_shows_each_map_labelled_in_turn(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import av
+
+    config = tiny_config("line.zarr", grid={"resolution": [32, 24], "tile": 8}) | {
+        "sweep": {"physics.length2": [0.5, 2.0]}
+    }
+    path = tmp_path / "line.yaml"
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    assert main(["run", str(path)]) == 0
+    store = tmp_path / "line.zarr"
+    out = tmp_path / "video"
+    argv = ["sweep-video", str(store), "--out", str(out), "--fps", "4", "--seconds", "0.5"]
+    assert main(argv) == 0
+    assert "(4 frames, 2 maps)" in capsys.readouterr().out
+    with av.open(str(out / "line-sweep.mp4")) as container:
+        stream = container.streams.video[0]
+        assert stream.codec_context.name == "h264" and stream.average_rate == 4
+        frames = [frame.to_ndarray(format="rgb24") for frame in container.decode(stream)]
+    assert len(frames) == 4
+    job = saved_job(store)
+    maps = read_maps(job)
+    scale = shared_scale(maps)
+    for k, frame in enumerate(frames):
+        expected = shade_times(maps[k // 2].cells.flip_time.values[::-1], scale)[..., :3]
+        # H.264 is lossy: each frame is its map, near enough, not the other map.
+        error = np.abs(frame[:24, :32].astype(int) - expected).mean()
+        other = shade_times(maps[1 - k // 2].cells.flip_time.values[::-1], scale)[..., :3]
+        assert error < np.abs(frame[:24, :32].astype(int) - other).mean() / 3
+        assert frame.shape[0] == 24 + 18  # the caption strip below the map
+        assert (frame[26:40].sum(axis=2) < 300).any()  # its dark text
+
+
+def test_sweep_video_refuses_a_two_dimensional_sweep(
+    sweep_store: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["sweep-video", str(sweep_store)]) == 2
+    assert "sweep-video runs across a sweep of one parameter" in capsys.readouterr().err

@@ -205,3 +205,23 @@ def test_extend_and_submit_refuse_a_sweep(
     assert "holds a sweep, which extend cannot yet take on" in capsys.readouterr().err
     assert main(["submit", str(config), "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert "is a sweep" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "metrics", [["flip_time", "lyapunov", "megno", "flips"], ["flip_time", "certainty"]]
+)
+def test_chaos_and_certainty_slices_equal_their_standalone_jobs(
+    metrics: list[str], write_config, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = _sweep(tmp_path, "sweep", {"physics.mass2": MASSES}, metrics=metrics)
+    assert main(["run", str(config)]) == 0
+    store = tmp_path / "sweep.zarr"
+    alone = write_config("alone", grid=GRID, physics={"mass2": 2.0}, metrics=metrics)
+    assert main(["run", str(alone)]) == 0
+    assert _slice_chunks(store, (1,)) == chunk_bytes(load_job(alone).store)
+    assert main(["verify", str(store)]) == 0
+    if "megno" in metrics:
+        capsys.readouterr()
+        assert main(["sweep-summary", str(store), "--plot", str(tmp_path / "s.png")]) == 0
+        rows = [line for line in capsys.readouterr().out.splitlines() if "mass2=" in line]
+        assert len(rows) == 2 and all(row.split()[-1].endswith("%") for row in rows)

@@ -1,4 +1,5 @@
-"""The sweep commands: status of a sweep's maps, and sweep-summary (what changes, measured)."""
+"""The sweep commands: status of a sweep's maps, sweep-summary (what changes, measured) and
+sweep-video (an MP4 across a 1-d sweep)."""
 
 from __future__ import annotations
 
@@ -97,7 +98,44 @@ def sweep_summary(
     say(f"wrote {target}")
 
 
+def sweep_video(
+    store: Annotated[str, typer.Argument(help="A 1-d sweep's store (path).")],
+    out: Annotated[
+        Path | None, typer.Option(help="Folder of the video (default: renders/ beside STORE).")
+    ] = None,
+    fps: Annotated[int, typer.Option(help="Frames per second of the MP4.")] = 30,
+    seconds: Annotated[float, typer.Option(help="How long each map is shown (s).")] = 1.0,
+    scheme: Annotated[str, typer.Option(help="Colour scheme: log, linear or heyl.")] = "log",
+    cmap: Annotated[str, typer.Option(help="A colorcet palette name.")] = "bmy",
+) -> None:
+    """An MP4 across a 1-d sweep: each map on one colour scale, labelled with its value."""
+    whether_a_store(store)
+    from pipeline.cli.options import CommandError, check_video
+    from pipeline.cli.stores import default_out, stem
+    from pipeline.pictures import SCHEMES
+    from pipeline.pictures.sweeps import read_maps, shared_scale, write_sweep_video
+    from pipeline.store import saved_job
+
+    check_video("mp4", fps)
+    if not 0 < seconds <= 60:
+        raise CommandError(f"--seconds: expected a time in (0, 60] s, got {seconds}")
+    if scheme not in SCHEMES:
+        raise CommandError(f"--scheme: expected one of {', '.join(SCHEMES)}, got {scheme!r}")
+    job = saved_job(store)
+    if job.sweep is None or len(job.sweep) != 1:
+        raise CommandError(f"{store}: sweep-video runs across a sweep of one parameter")
+    try:
+        scale = shared_scale(read_maps(job), scheme, cmap)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise CommandError(f"--{exc}") from None
+    target = default_out(store, out) / f"{stem(store)}-sweep.mp4"
+    path, frames = write_sweep_video(job, target, scale, fps, seconds)
+    maps = len(next(iter(job.sweep.values())))
+    terminal().print(f"wrote {path} ({frames} frames, {maps} maps)")
+
+
 # (command, an example for its --help), registered by cli/app.py.
 COMMANDS = [
     (sweep_summary, "dpfractal sweep-summary out/sweep-mass-ratio.zarr"),
+    (sweep_video, "dpfractal sweep-video out/sweep-mass-ratio.zarr --seconds 0.5"),
 ]

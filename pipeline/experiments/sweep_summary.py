@@ -134,6 +134,8 @@ def plot_sweep_summary(
         axes.set_xlabel(name)
         if min(values) > 0 and max(values) / min(values) > 5:
             axes.set_xscale("log")
+            axes.minorticks_off()  # the swept values themselves as ticks, uncluttered
+        axes.set_xticks(list(values), [f"{value:g}" for value in values])
     island.legend(fontsize="small")
     flips.legend(fontsize="small")
     figure.savefig(path)

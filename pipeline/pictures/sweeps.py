@@ -28,6 +28,7 @@ __all__ = [
     "shade_map",
     "shared_scale",
     "write_sweep_renders",
+    "write_sweep_video",
 ]
 
 # Contact-sheet cells: a thumbnail's longer side (px), and the caption strip under it.
@@ -127,3 +128,22 @@ def write_sweep_renders(job: Job, folder: Path, base: str, scale: ColourScale) -
     sheet = contact_sheet(images, [one.label for one in maps], shape)
     written.append(write_png(sheet, folder / f"{base}-contact-sheet-{scale.scheme}.png"))
     return written
+
+
+def write_sweep_video(
+    job: Job, path: Path, scale: ColourScale, fps: int, seconds_per_map: float
+) -> tuple[Path, int]:
+    """An MP4 across a 1-d sweep: each map at one pixel per cell on the shared `scale`, its
+    values in a caption strip, held for `seconds_per_map`; (the path, frames written)."""
+    from pipeline.pictures.images import captioned
+    from pipeline.pictures.video import write_mp4
+
+    if job.sweep is None or len(job.sweep) != 1:
+        raise ValueError("a video runs across a sweep of one parameter")
+    hold = max(1, round(fps * seconds_per_map))
+    frames = [
+        captioned(shade_map(one.cells, scale), one.label)
+        for one in read_maps(job)
+        for _ in range(hold)
+    ]
+    return write_mp4(frames, path, fps), len(frames)
