@@ -84,6 +84,10 @@ def test_picture_commands_for_one_map_refuse_a_sweep(
     assert main(["pyramid", str(sweep_store)]) == 2
     err = capsys.readouterr().err
     assert "holds a sweep of maps" in err and "Traceback" not in err
+    assert main(["render", str(sweep_store), "--t-max", "1"]) == 2
+    assert "--t-max:" in capsys.readouterr().err
+    assert main(["render", str(sweep_store), "--theta1", "0", "1", "--theta2", "0", "1"]) == 2
+    assert "--theta1:" in capsys.readouterr().err
 
 
 def test_island_area_matches_the_seed_formula() -> None:

@@ -108,6 +108,12 @@ def _sweep_instead(command: str, store: Location | str, options: dict[str, Any])
             f"{store} holds a sweep of maps: `dpfractal render` draws them (flip times) and "
             f"`dpfractal sweep-summary` measures them; {command} takes one map"
         )
+    # Options that pick a part of one map: a sweep renders every map whole.
+    for name in ("zoom", "theta1", "theta2", "t_max", "certainty", "island"):
+        value = options.get(name)
+        if value and not (isinstance(value, tuple) and None in value):
+            flag = name.replace("_", "-")
+            raise CommandError(f"--{flag}: {store} holds a sweep, rendered map by map, whole")
     draw_sweep(store, options.get("out"), options["scheme"], options["cmap"], options["span"])
 
 
