@@ -43,11 +43,13 @@ def sincos(x):
     z = r * r
     s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
     c = 1.0 - 0.5 * z + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
-    # The quadrant n mod 4 from the integer n (two's complement: -1 & 3 == 3).
-    q = np.int64(n) & 3
-    odd = (q & 1) != 0
+    # The quadrant n mod 4, exactly, from the double n itself: an int64 conversion has no vector
+    # instruction before AVX-512DQ, so LLVM took it lane by lane (docs/explanation/trig-free.md,
+    # `sincos6f`: the same results to the bit, 1.04-1.28x faster lanes on an AVX2 EPYC).
+    m = n - 4.0 * np.floor(n * 0.25)
+    odd = (m == 1.0) | (m == 3.0)
     sv = c if odd else s
     cv = s if odd else c
-    neg_sin = (q & 2) != 0
-    neg_cos = ((q + 1) & 2) != 0
+    neg_sin = m >= 2.0
+    neg_cos = (m == 1.0) | (m == 2.0)
     return (-sv if neg_sin else sv), (-cv if neg_cos else cv)
