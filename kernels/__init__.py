@@ -3,6 +3,7 @@
 Pure functions of arrays and scalars; nothing here imports dask, zarr, yaml or `pipeline`.
 The physics travels as one frozen `Pendulum`; the flip rule as keywords.
 
+    state        the saved lane state's fields (no numba: the pipeline reads it at import)
     jit          the compile policy (flags, cache, vector width)
     trig         vectorizable sin/cos
     dynamics     `Pendulum`, its coefficients, the equations of motion, energy
@@ -20,22 +21,41 @@ The physics travels as one frozen `Pendulum`; the flip rule as keywords.
     chaos        `chaos_indicators`: Lyapunov exponent, MEGNO, number of flips
 """
 
-from .jit import prefer_full_width
+from .state import STATE_FIELDS
 
-prefer_full_width()
+# Where each public name lives. The package itself loads no numba: a name is imported on first
+# use (PEP 562), so `import kernels`, its version and its state layout cost nothing to a command
+# that only answers (tests/test_startup.py); the compile policy applies as kernels.jit loads.
+_HOMES = {
+    "CHAOS_TOLERANCE": "chaos",
+    "chaos_indicators": "chaos",
+    "default_renormalisation": "chaos",
+    "MODELS": "dynamics",
+    "Pendulum": "dynamics",
+    "energy": "dynamics",
+    "PENDULUMS": "flips",
+    "continue_flips": "flips",
+    "default_tolerance": "flips",
+    "flip_times": "flips",
+    "island_margin": "flips",
+    "never_flips": "flips",
+    "simulate": "trajectory",
+}
 
-from .chaos import CHAOS_TOLERANCE, chaos_indicators, default_renormalisation  # noqa: E402
-from .dynamics import MODELS, Pendulum, energy  # noqa: E402
-from .flip_core import STATE_FIELDS  # noqa: E402
-from .flips import (  # noqa: E402
-    PENDULUMS,
-    continue_flips,
-    default_tolerance,
-    flip_times,
-    island_margin,
-    never_flips,
-)
-from .trajectory import simulate  # noqa: E402
+
+def __getattr__(name: str) -> object:
+    if name not in _HOMES:  # a submodule (`kernels.flip_core`), loaded on first use too
+        try:
+            return __import__(f"{__name__}.{name}", fromlist=["__name__"])
+        except ModuleNotFoundError as missing:
+            if missing.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    home = __import__(f"{__name__}.{_HOMES[name]}", fromlist=[name])
+    value = getattr(home, name)
+    globals()[name] = value
+    return value
+
 
 # Bump whenever any result can change (a default tolerance, the method, the flip location):
 # stores record it, and a store made by another version is not resumed.
@@ -44,7 +64,9 @@ from .trajectory import simulate  # noqa: E402
 # 2.1.0: Verner's 7(6) pair replaces DP5(4) in the flip-time lanes, with new default tolerances.
 # 2.2.0: flips are located on Verner's own 7th-order interpolant (flip times move by ~1e-9 s);
 # the second pendulum's default tolerance is 4e-9 (was 2e-9).
-KERNEL_VERSION = "2.2.0"
+# 2.3.0: the flip lanes integrate each arm's (cos, sin, omega), no trig in the step (flip times
+# move by ~1e-9 s); saved states carry cos, sin and the passages over the top (kernels/state.py).
+KERNEL_VERSION = "2.3.0"
 
 __all__ = [
     "CHAOS_TOLERANCE",

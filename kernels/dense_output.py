@@ -1,20 +1,19 @@
-"""Verner's 7th-order interpolant of his 7(6) pair: where in a step the angles are (kernel 2.2.0).
+"""Verner's 7th-order interpolant of his 7(6) pair: where in a step each arm's (cos, sin) is.
 
-Six more stages (11 is the step's end, whose rate and acceleration the step already has; 12 to
-16 below) and weights b_i(s) = sum_k r_ik s^k (k = 1..7) of stages 1, 4-9 and 11-16, typed in
-from the published 40-digit values (scripts/rk_tableaus.py's VERN7_DENSE), here as the doubles
-they round to (tests/test_verner7.py checks each is its published value rounded once, and
-scripts/rk_lanes.py's check_dense the order conditions). The angles need the rates of every
-stage used but the accelerations of 12 and 13 only: two evaluations more than the step.
+Six more stages (11 is the step's end, whose derivatives the step already has; 12 to 16 below)
+and weights b_i(s) = sum_k r_ik s^k (k = 1..7) of stages 1, 4-9 and 11-16, typed in from the
+published 40-digit values (scripts/rk_tableaus.py's VERN7_DENSE), here as the doubles they round
+to (tests/test_verner7.py checks each is its published value rounded once, and
+scripts/rk_lanes.py's check_dense the order conditions). Stages 14 to 16 need no accelerations
+(c' = -s w and s' = c w depend on the state alone): two evaluations more than the step.
 Straight-line code on scalars, like the step, so that flip_core._locate runs it as one SIMD loop
 over a batch of steps.
 """
 
 from numba import njit
 
-from .dynamics import accelerations
 from .jit import INLINE
-from .verner7 import vern7_stages
+from .verner7 import combine, rates, stage, vern7_stages
 
 # _X{i}_{j}: the extra stages' matrix.
 _X12_1 = 0.0523222769159969
@@ -91,138 +90,53 @@ _W15 = (0.0, -5.919778732715007, 63.27679965889219, -265.432682088738,
         520.1009254140611, -467.412109533902, 155.3868452824017)  # fmt: skip
 _W16 = (0.0, -10.492146197961823, 105.35538525188011, -409.43975011988937,
         732.831448907654, -606.3044574733512, 188.0495196316683)  # fmt: skip
+# The rows of the extra stages over stages 1, 4-9, 11 (and 12, 13), and the weights of all 13.
+_ROW12 = (_X12_1, _X12_4, _X12_5, _X12_6, _X12_7, _X12_8, _X12_9, _X12_11)
+_ROW13 = (_X13_1, _X13_4, _X13_5, _X13_6, _X13_7, _X13_8, _X13_9, _X13_11, _X13_12)
+_ROW14 = (_X14_1, _X14_4, _X14_5, _X14_6, _X14_7, _X14_8, _X14_9, _X14_11, _X14_12, _X14_13)
+_ROW15 = (_X15_1, _X15_4, _X15_5, _X15_6, _X15_7, _X15_8, _X15_9, _X15_11, _X15_12, _X15_13)
+_ROW16 = (_X16_1, _X16_4, _X16_5, _X16_6, _X16_7, _X16_8, _X16_9, _X16_11, _X16_12, _X16_13)
+_WEIGHTS = (_W1, _W4, _W5, _W6, _W7, _W8, _W9, _W11, _W12, _W13, _W14, _W15, _W16)
 
 
 @njit(**INLINE)
-def vern7_dense(p1, p2, q1, q2, f1, f2, h, n1, n2, m1, m2, e1, e2, ca, cb, cc, cp, cq):
-    """Verner's interpolant of both angles over an accepted step, as polynomials in s = (t - t0)/h.
+def vern7_dense(ya, yb, fa, fb, h, na, nb, ga, gb, coeffs):
+    """Verner's interpolant of both arms' cos and sin over an accepted step, as polynomials in
+    s = (t - t0) / h: four 8-tuples (c1, s1, c2, s2), the coefficients of s^0 .. s^7.
 
-    The step went from (p, q) with accelerations f to (n, m) with accelerations e, in h seconds.
-    Returns two 8-tuples, the coefficients of s^0 .. s^7 of theta1(s) and theta2(s): order 7,
-    like the step (tests/test_verner7.py). Recomputes the step's stages and two more: 10
-    evaluations, spent only on steps where a crossing is possible, in a SIMD loop over a batch
-    of such steps (flip_core._locate).
+    The step went from (ya, yb) with accelerations (fa, fb) to (na, nb) with (ga, gb) in h
+    seconds. Order 7, like the step (tests/test_verner7.py). Recomputes the step's stages and
+    two more: 10 evaluations, spent only on steps where a crossing is possible, in a SIMD loop
+    over a batch of such steps (flip_core._locate).
     """
-    v1, v2, a1, a2 = vern7_stages(p1, p2, q1, q2, f1, f2, h, ca, cb, cc, cp, cq)
-    x1, w1_12 = _stage12(p1, q1, f1, v1, a1, m1, e1, h)
-    x2, w2_12 = _stage12(p2, q2, f2, v2, a2, m2, e2, h)
-    g1_12, g2_12 = accelerations(x1, x2, w1_12, w2_12, ca, cb, cc, cp, cq)
-    x1, w1_13 = _stage13(p1, q1, f1, v1, a1, m1, e1, h, w1_12, g1_12)
-    x2, w2_13 = _stage13(p2, q2, f2, v2, a2, m2, e2, h, w2_12, g2_12)
-    g1_13, g2_13 = accelerations(x1, x2, w1_13, w2_13, ca, cb, cc, cp, cq)
+    ka, kb = vern7_stages(ya, yb, fa, fb, h, coeffs)
+    ua = (ka[0], ka[2], ka[3], ka[4], ka[5], ka[6], ka[7], rates(na, ga))
+    ub = (kb[0], kb[2], kb[3], kb[4], kb[5], kb[6], kb[7], rates(nb, gb))
+    k12a, k12b = stage(ya, yb, h, _ROW12, ua, ub, coeffs)
+    va = ua + (k12a,)
+    vb = ub + (k12b,)
+    k13a, k13b = stage(ya, yb, h, _ROW13, va, vb, coeffs)
+    xa = va + (k13a,)
+    xb = vb + (k13b,)
+    # The angles' derivatives at stages 14 to 16 need no acceleration (their w' is unused).
+    wa = xa + (rates(combine(ya, h, _ROW14, xa), 0.0), rates(combine(ya, h, _ROW15, xa), 0.0),
+               rates(combine(ya, h, _ROW16, xa), 0.0))  # fmt: skip
+    wb = xb + (rates(combine(yb, h, _ROW14, xb), 0.0), rates(combine(yb, h, _ROW15, xb), 0.0),
+               rates(combine(yb, h, _ROW16, xb), 0.0))  # fmt: skip
     return (
-        _polynomial(p1, q1, f1, v1, a1, m1, e1, w1_12, g1_12, w1_13, g1_13, h),
-        _polynomial(p2, q2, f2, v2, a2, m2, e2, w2_12, g2_12, w2_13, g2_13, h),
-    )
+        _polynomial(ya[0], h, wa, 0), _polynomial(ya[1], h, wa, 1),
+        _polynomial(yb[0], h, wb, 0), _polynomial(yb[1], h, wb, 1),
+    )  # fmt: skip
 
 
 @njit(**INLINE)
-def _stage12(p, q, f, v, a, m, e, h):
-    x = p + h * (
-        _X12_1 * q
-        + _X12_4 * v[1]
-        + _X12_5 * v[2]
-        + _X12_6 * v[3]
-        + _X12_7 * v[4]
-        + _X12_8 * v[5]
-        + _X12_9 * v[6]
-        + _X12_11 * m
-    )
-    w = q + h * (
-        _X12_1 * f
-        + _X12_4 * a[1]
-        + _X12_5 * a[2]
-        + _X12_6 * a[3]
-        + _X12_7 * a[4]
-        + _X12_8 * a[5]
-        + _X12_9 * a[6]
-        + _X12_11 * e
-    )
-    # One extra stage's angle and rate, for one pendulum (v, a: the step's stage rates and
-    # accelerations from _stages; q, f: the start's; m, e: the end's).
-    return x, w
-
-
-@njit(**INLINE)
-def _stage13(p, q, f, v, a, m, e, h, w12, g12):
-    x = p + h * (
-        _X13_1 * q
-        + _X13_4 * v[1]
-        + _X13_5 * v[2]
-        + _X13_6 * v[3]
-        + _X13_7 * v[4]
-        + _X13_8 * v[5]
-        + _X13_9 * v[6]
-        + _X13_11 * m
-        + _X13_12 * w12
-    )
-    w = q + h * (
-        _X13_1 * f
-        + _X13_4 * a[1]
-        + _X13_5 * a[2]
-        + _X13_6 * a[3]
-        + _X13_7 * a[4]
-        + _X13_8 * a[5]
-        + _X13_9 * a[6]
-        + _X13_11 * e
-        + _X13_12 * g12
-    )
-    return x, w
-
-
-@njit(**INLINE)
-def _polynomial(p, q, f, v, a, m, e, w12, g12, w13, g13, h):
-    w14 = q + h * (
-        _X14_1 * f
-        + _X14_4 * a[1]
-        + _X14_5 * a[2]
-        + _X14_6 * a[3]
-        + _X14_7 * a[4]
-        + _X14_8 * a[5]
-        + _X14_9 * a[6]
-        + _X14_11 * e
-        + _X14_12 * g12
-        + _X14_13 * g13
-    )
-    w15 = q + h * (
-        _X15_1 * f
-        + _X15_4 * a[1]
-        + _X15_5 * a[2]
-        + _X15_6 * a[3]
-        + _X15_7 * a[4]
-        + _X15_8 * a[5]
-        + _X15_9 * a[6]
-        + _X15_11 * e
-        + _X15_12 * g12
-        + _X15_13 * g13
-    )
-    w16 = q + h * (
-        _X16_1 * f
-        + _X16_4 * a[1]
-        + _X16_5 * a[2]
-        + _X16_6 * a[3]
-        + _X16_7 * a[4]
-        + _X16_8 * a[5]
-        + _X16_9 * a[6]
-        + _X16_11 * e
-        + _X16_12 * g12
-        + _X16_13 * g13
-    )
-    # Coefficients of s^0 .. s^7 of one pendulum's angle, p + h sum_i b_i(s) (rate of stage i).
-    c = _axpy((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), q, _W1)
-    c = _axpy(c, v[1], _W4)
-    c = _axpy(c, v[2], _W5)
-    c = _axpy(c, v[3], _W6)
-    c = _axpy(c, v[4], _W7)
-    c = _axpy(c, v[5], _W8)
-    c = _axpy(c, v[6], _W9)
-    c = _axpy(c, m, _W11)
-    c = _axpy(c, w12, _W12)
-    c = _axpy(c, w13, _W13)
-    c = _axpy(c, w14, _W14)
-    c = _axpy(c, w15, _W15)
-    c = _axpy(c, w16, _W16)
-    return (p, h * c[0], h * c[1], h * c[2], h * c[3], h * c[4], h * c[5], h * c[6])
+def _polynomial(y0, h, k, part):
+    # The coefficients of s^0 .. s^7 of component `part` (0: cos, 1: sin), y0 + h sum_i b_i(s)
+    # (its derivative at stage i), from the derivatives k at the interpolant's 13 stages.
+    c = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for i in range(len(k)):
+        c = _axpy(c, k[i][part], _WEIGHTS[i])
+    return (y0, h * c[0], h * c[1], h * c[2], h * c[3], h * c[4], h * c[5], h * c[6])
 
 
 @njit(**INLINE)

@@ -87,16 +87,16 @@ SEED_PENDULUM = Pendulum()
 
 
 @njit(**INLINE)
-def equation_terms(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
-    """The equations of motion at one state, with the pieces their derivatives reuse.
+def circle_terms(s1, c1, s2, c2, w1, w2, big_a, big_b, big_c, big_p, big_q):
+    """The equations of motion at one state given by the sines and cosines of its angles.
 
-    Returns (s1, c1, s2, c2, sd, cd, bc, rhs1, rhs2, inv_det, acc1, acc2): sin/cos of both
-    angles and of their difference d, B cos d, both right-hand sides, 1 / det and the two
-    accelerations (rad/s^2). `accelerations` returns the last two, the tangent
-    (variational.tangent_accelerations) differentiates the rest: one body for both.
+    Returns (s1, c1, s2, c2, sd, cd, bc, rhs1, rhs2, inv_det, acc1, acc2): the four given
+    values, sin/cos of the difference d (products only), B cos d, both right-hand sides,
+    1 / det and the two accelerations (rad/s^2). The one body of the equations of motion: the
+    flip lanes, which carry (cos, sin) of each angle, call it through `circle_accelerations`,
+    the angle form (`equation_terms`) after one sincos per angle, and the tangent
+    (variational.tangent_accelerations) differentiates its pieces.
     """
-    s1, c1 = sincos(th1)
-    s2, c2 = sincos(th2)
     sd = s1 * c2 - c1 * s2  # sin(th1 - th2)
     cd = c1 * c2 + s1 * s2  # cos(th1 - th2)
     bc = big_b * cd
@@ -109,9 +109,25 @@ def equation_terms(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
 
 
 @njit(**INLINE)
+def equation_terms(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
+    """`circle_terms` at angles th1, th2 (rad): two vectorizable sin/cos pairs first."""
+    s1, c1 = sincos(th1)
+    s2, c2 = sincos(th2)
+    return circle_terms(s1, c1, s2, c2, w1, w2, big_a, big_b, big_c, big_p, big_q)
+
+
+@njit(**INLINE)
 def accelerations(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q):
     """(th1'', th2'') in rad/s^2, two vectorizable sin/cos pairs per call."""
     terms = equation_terms(th1, th2, w1, w2, big_a, big_b, big_c, big_p, big_q)
+    return terms[10], terms[11]
+
+
+@njit(**INLINE)
+def circle_accelerations(c1, s1, w1, c2, s2, w2, coeffs):
+    """(th1'', th2'') in rad/s^2 from each arm's (cos, sin, omega): products only, no trig."""
+    ca, cb, cc, cp, cq = coeffs
+    terms = circle_terms(s1, c1, s2, c2, w1, w2, ca, cb, cc, cp, cq)
     return terms[10], terms[11]
 
 

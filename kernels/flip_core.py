@@ -1,12 +1,16 @@
 """The jitted flip-time core: structure-of-arrays lanes advanced in lock step.
 
-Each of LANES lanes holds one trajectory with its own time and step size. One sweep advances every
-lane by one Verner 7(6) step attempt (`verner7`) in a single branch-free loop that LLVM
-vectorizes; a short scalar sweep then retires lanes whose pendulum flipped (locating the crossing
-on Verner's interpolant, `dense_output`) or whose accepted step reached t_max, and refills
-them at once from the remaining points, so no lane idles on early flippers. A lane's arithmetic
-never mixes with another's, so a point's result does not depend on which points share the call
-(tests/test_flips.py::test_result_is_independent_of_batch).
+Each of LANES lanes holds one trajectory with its own time and step size, each arm as
+(cos theta, sin theta, omega) with its passages over the top (kernels/state.py): no trig in the
+step. One sweep advances every lane by one Verner 7(6) step attempt (`verner7`) in a single
+branch-free loop that LLVM vectorizes; a short scalar sweep then retires lanes whose pendulum
+flipped (locating the crossing on Verner's interpolant, `dense_output`, `crossings`) or whose
+accepted step reached t_max, and refills them at once from the remaining points, so no lane
+idles on early flippers. A lane's arithmetic never mixes with another's, so a point's result
+does not depend on which points share the call
+(tests/test_flips.py::test_result_is_independent_of_batch). Every operation is odd or even in
+the sines and rates, so the mirror start gives the same flip time bit for bit
+(tests/test_flips.py::test_mirror_symmetry_is_bit_exact).
 
 The last step is not clipped to land on t_max: a flip is decided on the in-step interpolant
 (at or before t_max, or not yet), and a lane that ends keeps the state its last step started
@@ -17,52 +21,32 @@ extending a map is exact (tests/test_flips.py::test_continuing_equals_one_long_r
 import numpy as np
 from numba import njit
 
-from .crossings import crossing
+from .crossings import near_flip, past_flip, sine_crossing, top_passes
 from .dense_output import vern7_dense
-from .dynamics import accelerations
+from .dynamics import circle_accelerations
 from .jit import FLAGS, INLINE
+from .state import STATE_FIELDS
+from .trig import sincos
 from .verner7 import vern7_factor, vern7_step
 
 LANES = 64
 
-# Offsets of the lane fields in the flat state array.
-P1 = 0 * LANES
-P2 = 1 * LANES
-Q1 = 2 * LANES
-Q2 = 3 * LANES
-F1 = 4 * LANES
-F2 = 5 * LANES
-T = 6 * LANES
-H = 7 * LANES
-O1 = 8 * LANES
-O2 = 9 * LANES
-OQ1 = 10 * LANES
-OQ2 = 11 * LANES
-OT = 12 * LANES
-OH = 13 * LANES
-OF1 = 14 * LANES
-OF2 = 15 * LANES
-EVENT = 16 * LANES
-ENDED = 17 * LANES
-OK = 18 * LANES
-_FIELDS = 19
+# Offsets of the lane fields in the flat state array: the state, the same at the last step's
+# start (O...), and the sweep's flags.
+C1, S1, W1, C2, S2, W2, F1, F2, T, H, K1, K2 = (k * LANES for k in range(12))
+OC1, OS1, OW1, OC2, OS2, OW2, OF1, OF2, OT, OH, OK1, OK2 = (k * LANES for k in range(12, 24))
+EVENT, ENDED, OK = (k * LANES for k in range(24, 27))
+_FIELDS = 27
 
-# The columns of a saved state (`state_out`, `start`): what a lane needs to go on exactly.
-STATE_FIELDS = ("t", "h", "theta1", "theta2", "omega1", "omega2", "alpha1", "alpha2")
-_STATE_OFFSETS = (T, H, P1, P2, Q1, Q2, F1, F2)  # the lane field of each column, in order
-_OLD_OFFSETS = (OT, OH, O1, O2, OQ1, OQ2, OF1, OF2)  # the same at the last step's start
+# The lane field of the columns of a saved state (`state_out`, `start`; STATE_FIELDS order) that
+# are lane fields, all but the angles (columns 2, 3: `_save`, `_load`).
+_STATE_OFFSETS = (T, H, -1, -1, W1, W2, F1, F2, C1, S1, C2, S2)
+_OLD_OFFSETS = (OT, OH, -1, -1, OW1, OW2, OF1, OF2, OC1, OS1, OC2, OS2)
+assert len(_STATE_OFFSETS) == len(STATE_FIELDS)
+_TWO_PI = 2.0 * np.pi
 # What locating a step's flip needs: the step's start, its end and its length.
-_BATCH_FIELDS = (P1, P2, Q1, Q2, F1, F2, O1, O2, OQ1, OQ2, OT, OH, OF1, OF2)
-
-
-@njit(**INLINE)
-def _near(p0, p1, q0, q1, h, angle):
-    # True when the angle may reach `angle` during the step: it ends over, or it turns round
-    # (omega changes sign) close enough to the top that the turning point could be over it.
-    a0 = abs(p0)
-    a1 = abs(p1)
-    top = a0 if a0 > a1 else a1
-    return (a1 >= angle) | ((q0 * q1 <= 0.0) & (top + h * (abs(q0) + abs(q1)) >= angle))
+_BATCH_FIELDS = (C1, S1, W1, C2, S2, W2, F1, F2, OC1, OS1, OW1, OC2, OS2, OW2, OF1, OF2, OT, OH,
+                 OK1, OK2)  # fmt: skip
 
 
 @njit(nogil=True, **FLAGS)
@@ -72,14 +56,15 @@ def flip_times_core(
 ):  # fmt: skip
     """Write into out[i] the first time |theta_k| reaches `angle` (watched k), or inf by t_max.
 
-    theta1, theta2: starting angles in rad (at rest); t_max, h0, h_max in s. state_out[i] gets
-    the state (STATE_FIELDS) at the start of point i's last accepted step. `start`, if it has
-    rows, holds one such state per point to go on from instead of from rest. `steps`, if it has
-    rows, gets per point its accepted and rejected step attempts (the benchmark's count; times
-    RHS evaluations per attempt, verner7.EVALUATIONS, its RHS count): one predictable branch in
-    the scalar sweep, none in the vector loop.
+    theta1, theta2: starting angles in rad (at rest); `angle` pi or 2 pi (rad; the wrapper
+    checks); t_max, h0, h_max in s. state_out[i] gets the state (STATE_FIELDS) at the start of
+    point i's last accepted step. `start`, if it has rows, holds one such state per point to go
+    on from instead of from rest. `steps`, if it has rows, gets per point its accepted and
+    rejected step attempts (the benchmark's count; times RHS evaluations per attempt,
+    verner7.EVALUATIONS, its RHS count): one predictable branch in the scalar sweep, none in
+    the vector loop.
     """
-    ca, cb, cc, cp, cq = coeffs
+    full_turn = angle > 4.0  # 2 pi, not pi
     n = theta1.shape[0]
     # All lane fields live in one flat array at constant offsets: with a single base pointer
     # LLVM proves the lane loop free of aliasing and vectorizes it (separate arrays defeat it).
@@ -103,42 +88,50 @@ def flip_times_core(
         # Vectorized sweep: one step attempt for every lane.
         retiring = False  # whether any lane has an event or ended
         for j in range(LANES):
-            a1 = lane[P1 + j]
-            a2 = lane[P2 + j]
-            w1 = lane[Q1 + j]
-            w2 = lane[Q2 + j]
+            ya = (lane[C1 + j], lane[S1 + j], lane[W1 + j])
+            yb = (lane[C2 + j], lane[S2 + j], lane[W2 + j])
+            fa = lane[F1 + j]
+            fb = lane[F2 + j]
+            ka = lane[K1 + j]
+            kb = lane[K2 + j]
             tj = lane[T + j]
             hs = lane[H + j]
             last = tj + hs >= t_max
-            n1, n2, m1, m2, g1, g2, err2 = vern7_step(
-                a1, a2, w1, w2, lane[F1 + j], lane[F2 + j], hs, rtol, atol, ca, cb, cc, cp, cq
-            )
+            na, nb, ga, gb, err2 = vern7_step(ya, yb, fa, fb, hs, rtol, atol, coeffs)
             ok = err2 <= 1.0
             fac = vern7_factor(err2)
             fac = fac if ok or fac < 1.0 else 1.0  # never grow right after a rejection
             hn = hs * fac
             lane[H + j] = h_max if hn > h_max else hn
-            lane[O1 + j] = a1
-            lane[O2 + j] = a2
-            lane[OQ1 + j] = w1
-            lane[OQ2 + j] = w2
+            lane[OC1 + j] = ya[0]
+            lane[OS1 + j] = ya[1]
+            lane[OW1 + j] = ya[2]
+            lane[OC2 + j] = yb[0]
+            lane[OS2 + j] = yb[1]
+            lane[OW2 + j] = yb[2]
+            lane[OF1 + j] = fa
+            lane[OF2 + j] = fb
             lane[OT + j] = tj
             lane[OH + j] = hs
-            lane[OF1 + j] = lane[F1 + j]
-            lane[OF2 + j] = lane[F2 + j]
-            near = (watch1 & _near(a1, n1, w1, m1, hs, angle)) | (
-                watch2 & _near(a2, n2, w2, m2, hs, angle)
-            )
+            lane[OK1 + j] = ka
+            lane[OK2 + j] = kb
+            near1 = near_flip(ya[0], na[0], ya[1], na[1], ya[2], na[2], ka, hs, full_turn)
+            near2 = near_flip(yb[0], nb[0], yb[1], nb[1], yb[2], nb[2], kb, hs, full_turn)
+            near = (watch1 & near1) | (watch2 & near2)
             lane[EVENT + j] = ok & near
             lane[ENDED + j] = ok & last
             retiring |= ok & (near | last)
             lane[OK + j] = ok
-            lane[P1 + j] = n1 if ok else a1
-            lane[P2 + j] = n2 if ok else a2
-            lane[Q1 + j] = m1 if ok else w1
-            lane[Q2 + j] = m2 if ok else w2
-            lane[F1 + j] = g1 if ok else lane[F1 + j]
-            lane[F2 + j] = g2 if ok else lane[F2 + j]
+            lane[C1 + j] = na[0] if ok else ya[0]
+            lane[S1 + j] = na[1] if ok else ya[1]
+            lane[W1 + j] = na[2] if ok else ya[2]
+            lane[C2 + j] = nb[0] if ok else yb[0]
+            lane[S2 + j] = nb[1] if ok else yb[1]
+            lane[W2 + j] = nb[2] if ok else yb[2]
+            lane[F1 + j] = ga if ok else fa
+            lane[F2 + j] = gb if ok else fb
+            lane[K1 + j] = ka + top_passes(ya[0], na[0], ya[1], na[1]) if ok else ka
+            lane[K2 + j] = kb + top_passes(yb[0], nb[0], yb[1], nb[1]) if ok else kb
             lane[T + j] = tj + hs if ok else tj
         # Scalar sweep: retire and refill. A step where the pendulum may have flipped goes to the
         # batch of steps to locate (`_locate`, SIMD over the batch); one that certainly ends the
@@ -154,8 +147,11 @@ def flip_times_core(
                 steps[i, 0 if lane[OK + j] else 1] += 1
             done = False
             if lane[EVENT + j]:
-                certain = lane[ENDED + j] or (watch1 and abs(lane[P1 + j]) >= angle)
-                certain = certain or (watch2 and abs(lane[P2 + j]) >= angle)
+                past1 = past_flip(lane[C1 + j], lane[OS1 + j], lane[S1 + j], lane[OK1 + j],
+                                  full_turn)  # fmt: skip
+                past2 = past_flip(lane[C2 + j], lane[OS2 + j], lane[S2 + j], lane[OK2 + j],
+                                  full_turn)  # fmt: skip
+                certain = lane[ENDED + j] or (watch1 and past1) or (watch2 and past2)
                 for field in _BATCH_FIELDS:
                     batch[field + queued] = lane[field + j]
                 batched[queued] = i
@@ -163,7 +159,7 @@ def flip_times_core(
                 queued += 1
                 if queued == LANES or not certain:
                     flipped = _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1,
-                                      watch2, angle)  # fmt: skip
+                                      watch2, full_turn)  # fmt: skip
                     queued = 0
                     done = certain or flipped
                 else:
@@ -172,51 +168,54 @@ def flip_times_core(
                 out[i] = np.inf
                 done = True
             if done:
-                for k in range(len(_OLD_OFFSETS)):
-                    state_out[i, k] = lane[_OLD_OFFSETS[k] + j]
+                _save(lane, j, state_out, i)
                 if taken < n:
                     _load(lane, point, j, taken, theta1, theta2, start, h0, coeffs)
                     taken += 1
                 else:
                     point[j] = -1
-                    for field in range(P1, H + 1, LANES):
+                    for field in range(C1, K2 + 1, LANES):
                         lane[field + j] = 0.0
+                    lane[C1 + j] = 1.0  # an idle lane hangs at rest
+                    lane[C2 + j] = 1.0
                     active -= 1
     if queued > 0:
-        _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1, watch2, angle)
+        _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1, watch2, full_turn)
 
 
 @njit(**FLAGS)
-def _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1, watch2, angle):
+def _locate(batch, batched, sure, queued, out, coeffs, t_max, watch1, watch2, full_turn):
     """Locate the flips of the `queued` steps in `batch` (lane layout); True if the last flipped.
 
     Writes out[batched[k]]: the flip time, or inf for a step that certainly ended its point
     (`sure`) without a flip by t_max. Every step goes through the same vector loop (the unused
     slots repeat the first), so a point's flip time never depends on its batch.
     """
-    ca, cb, cc, cp, cq = coeffs
     for field in _BATCH_FIELDS:
         for k in range(queued, LANES):
             batch[field + k] = batch[field]
-    poly = np.empty(16 * LANES)
+    poly = np.empty(32 * LANES)
     for k in range(LANES):
-        c1, c2 = vern7_dense(
-            batch[O1 + k], batch[O2 + k], batch[OQ1 + k], batch[OQ2 + k], batch[OF1 + k],
-            batch[OF2 + k], batch[OH + k], batch[P1 + k], batch[P2 + k], batch[Q1 + k],
-            batch[Q2 + k], batch[F1 + k], batch[F2 + k], ca, cb, cc, cp, cq,
-        )  # fmt: skip
-        for m in range(8):
-            poly[m * LANES + k] = c1[m]
-            poly[(8 + m) * LANES + k] = c2[m]
+        ya = (batch[OC1 + k], batch[OS1 + k], batch[OW1 + k])
+        yb = (batch[OC2 + k], batch[OS2 + k], batch[OW2 + k])
+        na = (batch[C1 + k], batch[S1 + k], batch[W1 + k])
+        nb = (batch[C2 + k], batch[S2 + k], batch[W2 + k])
+        polys = vern7_dense(ya, yb, batch[OF1 + k], batch[OF2 + k], batch[OH + k], na, nb,
+                            batch[F1 + k], batch[F2 + k], coeffs)  # fmt: skip
+        for q in range(4):
+            for m in range(8):
+                poly[(8 * q + m) * LANES + k] = polys[q][m]
     flipped = False
     for k in range(queued):
         frac = 2.0  # fraction of the step at the earliest flip; > 1: none
         if watch1:
-            s1 = crossing(_coefficients(poly, 0, k), batch[P1 + k], angle)
+            s1 = sine_crossing(_coefficients(poly, 0, k), _coefficients(poly, 8, k),
+                               batch[S1 + k], batch[OK1 + k], full_turn)  # fmt: skip
             if s1 >= 0.0:
                 frac = s1
         if watch2:
-            s2 = crossing(_coefficients(poly, 8, k), batch[P2 + k], angle)
+            s2 = sine_crossing(_coefficients(poly, 16, k), _coefficients(poly, 24, k),
+                               batch[S2 + k], batch[OK2 + k], full_turn)  # fmt: skip
             if 0.0 <= s2 < frac:
                 frac = s2
         # A crossing past t_max inside the last step is not a flip by t_max.
@@ -242,19 +241,40 @@ def _coefficients(poly, first, k):
 @njit(**FLAGS)
 def _load(lane, point, j, i, theta1, theta2, start, h0, coeffs):
     # Point i in lane j: from its saved state if there is one, else at rest at its starting
-    # angles, time 0, the first trial step.
+    # angles, time 0, the first trial step. sincos is exactly odd and even (mirror symmetry);
+    # a start beyond +-pi has passed the top round(theta / 2 pi) times, net.
     point[j] = i
     if start.shape[0] > 0:
         for k in range(len(_STATE_OFFSETS)):
-            lane[_STATE_OFFSETS[k] + j] = start[i, k]
+            if _STATE_OFFSETS[k] >= 0:
+                lane[_STATE_OFFSETS[k] + j] = start[i, k]
+        # The turns back from the angles, exactly: whole numbers, the angles good to ~1e-15.
+        lane[K1 + j] = np.rint((start[i, 2] - np.arctan2(start[i, 9], start[i, 8])) / _TWO_PI)
+        lane[K2 + j] = np.rint((start[i, 3] - np.arctan2(start[i, 11], start[i, 10])) / _TWO_PI)
         return
-    ca, cb, cc, cp, cq = coeffs
-    a1, a2 = accelerations(theta1[i], theta2[i], 0.0, 0.0, ca, cb, cc, cp, cq)
-    lane[P1 + j] = theta1[i]
-    lane[P2 + j] = theta2[i]
-    lane[Q1 + j] = 0.0
-    lane[Q2 + j] = 0.0
+    s1, c1 = sincos(theta1[i])
+    s2, c2 = sincos(theta2[i])
+    a1, a2 = circle_accelerations(c1, s1, 0.0, c2, s2, 0.0, coeffs)
+    lane[C1 + j] = c1
+    lane[S1 + j] = s1
+    lane[W1 + j] = 0.0
+    lane[C2 + j] = c2
+    lane[S2 + j] = s2
+    lane[W2 + j] = 0.0
     lane[F1 + j] = a1
     lane[F2 + j] = a2
+    lane[K1 + j] = np.rint(theta1[i] / _TWO_PI)
+    lane[K2 + j] = np.rint(theta2[i] / _TWO_PI)
     lane[T + j] = 0.0
     lane[H + j] = h0
+
+
+@njit(**FLAGS)
+def _save(lane, j, state_out, i):
+    # Lane j's state at its last step's start into row i, the angles never wrapped: atan2 is
+    # odd in its first argument, so the mirror start's row is this one's mirror to the bit.
+    for k in range(len(_OLD_OFFSETS)):
+        if _OLD_OFFSETS[k] >= 0:
+            state_out[i, k] = lane[_OLD_OFFSETS[k] + j]
+    state_out[i, 2] = np.arctan2(lane[OS1 + j], lane[OC1 + j]) + _TWO_PI * lane[OK1 + j]
+    state_out[i, 3] = np.arctan2(lane[OS2 + j], lane[OC2 + j]) + _TWO_PI * lane[OK2 + j]

@@ -12,8 +12,9 @@ import numpy as np
 import numpy.typing as npt
 
 from .dynamics import SEED_PENDULUM, Pendulum
-from .flip_core import STATE_FIELDS, flip_times_core
+from .flip_core import flip_times_core
 from .starts import as_angles, mirror_unique
+from .state import MIRROR_SIGN, STATE_FIELDS
 
 PENDULUMS = ("second", "first", "either")
 
@@ -28,8 +29,10 @@ PENDULUMS = ("second", "first", "either")
 # 1.6e-4 at 3e-10).
 DEFAULT_TOLERANCE = {"second": 4e-9, "first": 1e-10, "either": 1e-10}
 
-# A saved state under the mirror (th1, th2) -> (-th1, -th2): time and step stay, the rest flips.
-_MIRROR_SIGN = np.array([1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0])
+# A saved state under the mirror (th1, th2) -> (-th1, -th2) (kernels/state.py).
+_MIRROR_SIGN = np.array(MIRROR_SIGN, dtype=np.float64)
+# The flip angles the lanes know (rad): they test a flip on cos and sin (kernels/crossings.py).
+FLIP_ANGLES = (math.pi, 2 * math.pi)
 _NO_START = np.empty((0, len(STATE_FIELDS)))
 _NO_STEPS = np.empty((0, 2), dtype=np.int64)  # no step counting
 
@@ -95,9 +98,10 @@ def flip_times(
 
     A flip is |theta_k| reaching `flip_angle` (pi: over the top; 2 pi: a full turn) for the
     watched pendulum(s) k. Starts already at or past the angle flip at t = 0. rtol and atol
-    default to `default_tolerance(pendulum)`. With `with_states`, also an (n, 8) array: each
-    integrated start's state (`STATE_FIELDS`: s, s, rad, rad, rad/s, rad/s, rad/s², rad/s²) at
-    the start of its last accepted step; NaN rows for starts that needed no integration.
+    default to `default_tolerance(pendulum)`. With `with_states`, also an (n, 12) array: each
+    integrated start's state (`STATE_FIELDS`, kernels/state.py: time, step, cos and sin of both
+    angles, rates, accelerations, passages over the top) at the start of its last accepted
+    step; NaN rows for starts that needed no integration.
     """
     a, b = as_angles(theta1, theta2)
     settings = _settings(t_max, pendulum, flip_angle, rtol, atol)
@@ -152,6 +156,8 @@ def _settings(
     for name, value in (("t_max", t_max), ("flip_angle", flip_angle), ("rtol", rtol)):
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+    if not any(math.isclose(flip_angle, known, rel_tol=1e-9) for known in FLIP_ANGLES):
+        raise ValueError(f"flip_angle: must be pi or 2 pi, got {flip_angle!r}")
     if not (math.isfinite(atol) and atol >= 0):
         raise ValueError(f"atol: must be a finite number >= 0, got {atol!r}")
     return float(t_max), watch1, watch2, float(flip_angle), float(rtol), float(atol)

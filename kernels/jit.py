@@ -41,3 +41,6 @@ def prefer_full_width() -> None:
     features = codegen.get_host_cpu_features()
     if "+avx512f" in features.split(","):
         numba.config.CPU_FEATURES = features + ",-prefer-256-bit"
+
+
+prefer_full_width()  # before any kernel module compiles: each imports this one first

@@ -1,4 +1,4 @@
-"""Verner's "most efficient" 7(6) pair for the double pendulum, one step on scalars, vectorizable.
+"""Verner's "most efficient" 7(6) pair on each arm's (cos, sin, omega), one step on scalars.
 
 Verner's pair RKV76.IIa.Efficient (his coefficient file RKV76.IIa.Efficient.00001675585.081206;
 10 stages, not FSAL; OrdinaryDiffEq's `Vern7`); the stage matrix and weights are typed in from
@@ -8,17 +8,28 @@ order condition in exact arithmetic, and tests/test_verner7.py that these consta
 values rounded once). The 7th-order solution is propagated; the difference with the embedded
 6th-order one is the error estimate.
 
-Written out on scalars like integrators.dp5_step, so that the lane loop compiles to one SIMD body.
-The accelerations at the step's end are evaluated here (stage 1 of the next step), 10 evaluations
-per step. Flips are located on Verner's own interpolant of order 7 (`dense_output`: the step's
-stages again and two more, only on steps where a crossing is possible).
+The state of an arm is y = (c, s, w) = (cos theta, sin theta, omega), with c' = -s w, s' = c w
+and w' from dynamics.circle_accelerations: no sine or cosine in the step (kernel 2.3.0; the
+evaluation is docs/explanation/trig-free.md). What that changes against integrating theta:
+
+- the error norm takes, per arm, the tangential component c e_s - s e_c of the (c, s) error (the
+  angle's error, to first order) scaled by atol + rtol (a unit vector's size), and the rate's as
+  before; the radial part (the drift off the unit circle) is not in it;
+- each accepted (c, s) is put back on the unit circle (`_project`) before the accelerations at
+  the step's end are evaluated, so the drift never accumulates, even over 10,000 sqrt(l/g).
+
+Written on scalars and tuples that LLVM inlines (kernels/jit.py), so that the lane loop compiles
+to one SIMD body. The accelerations at the step's end are evaluated here (stage 1 of the next
+step), 10 evaluations per step. Flips are located on Verner's own interpolant of order 7
+(`dense_output`: the step's stages again and two more, only on steps where a crossing is
+possible).
 """
 
 import math
 
 from numba import njit
 
-from .dynamics import accelerations
+from .dynamics import circle_accelerations
 from .integrators import scaled_error2
 from .jit import INLINE
 
@@ -84,186 +95,108 @@ _FAC_MIN = 0.2
 _FAC_MAX = 5.0
 EVALUATIONS = 10  # right-hand sides per step attempt
 
+# Each stage's row of the matrix, over the stages it weighs (1, 3, 4, ...; row 3 also weighs 2).
+_R2 = (_A2_1,)
+_R3 = (_A3_1, _A3_2)
+_R4 = (_A4_1, _A4_3)
+_R5 = (_A5_1, _A5_3, _A5_4)
+_R6 = (_A6_1, _A6_3, _A6_4, _A6_5)
+_R7 = (_A7_1, _A7_3, _A7_4, _A7_5, _A7_6)
+_R8 = (_A8_1, _A8_3, _A8_4, _A8_5, _A8_6, _A8_7)
+_R9 = (_A9_1, _A9_3, _A9_4, _A9_5, _A9_6, _A9_7, _A9_8)
+_R10 = (_A10_1, _A10_3, _A10_4, _A10_5, _A10_6, _A10_7)
+_WEIGHTS = (_B1, _B4, _B5, _B6, _B7, _B8, _B9)  # over stages 1, 4 to 9
+_ERRORS = (_E1, _E4, _E5, _E6, _E7, _E8, _E9, _E10)  # over stages 1, 4 to 10
+
 
 @njit(**INLINE)
-def vern7_stages(p1, p2, q1, q2, f1, f2, h, ca, cb, cc, cp, cq):
-    """Stages 3 to 10 of a step (stage 2 feeds only stage 3) as four 8-tuples: the rates v and
-    accelerations g of each pendulum. Shared by the step and its interpolant
-    (dense_output.vern7_dense), so both take the same stages; unused ones are dead code after
-    inlining.
+def combine(y, h, row, k):
+    """y + h sum_j row[j] k[j] for one arm's (c, s, w); k: a tuple of (c', s', w') triples."""
+    dc = row[0] * k[0][0]
+    ds = row[0] * k[0][1]
+    dw = row[0] * k[0][2]
+    for j in range(1, len(row)):
+        dc += row[j] * k[j][0]
+        ds += row[j] * k[j][1]
+        dw += row[j] * k[j][2]
+    return (y[0] + h * dc, y[1] + h * ds, y[2] + h * dw)
+
+
+@njit(**INLINE)
+def rates(y, g):
+    """(c', s', w') of an arm at y = (c, s, w) with angular acceleration g (rad/s^2)."""
+    return (-y[1] * y[2], y[0] * y[2], g)
+
+
+@njit(**INLINE)
+def stage(ya, yb, h, row, ka, kb, coeffs):
+    """Both arms' derivatives at the stage whose row weighs the derivatives ka, kb."""
+    xa = combine(ya, h, row, ka)
+    xb = combine(yb, h, row, kb)
+    ga, gb = circle_accelerations(xa[0], xa[1], xa[2], xb[0], xb[1], xb[2], coeffs)
+    return rates(xa, ga), rates(xb, gb)
+
+
+@njit(**INLINE)
+def vern7_stages(ya, yb, fa, fb, h, coeffs):
+    """The derivatives of both arms at stages 1 and 3 to 10 (stage 2 feeds only stage 3), as
+    two 9-tuples of triples. Shared by the step and its interpolant (dense_output.vern7_dense),
+    so both take the same stages.
     """
-    x1 = p1 + h * (_A2_1 * q1)
-    x2 = p2 + h * (_A2_1 * q2)
-    v1_2 = q1 + h * (_A2_1 * f1)
-    v2_2 = q2 + h * (_A2_1 * f2)
-    g1_2, g2_2 = accelerations(x1, x2, v1_2, v2_2, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (_A3_1 * q1 + _A3_2 * v1_2)
-    x2 = p2 + h * (_A3_1 * q2 + _A3_2 * v2_2)
-    v1_3 = q1 + h * (_A3_1 * f1 + _A3_2 * g1_2)
-    v2_3 = q2 + h * (_A3_1 * f2 + _A3_2 * g2_2)
-    g1_3, g2_3 = accelerations(x1, x2, v1_3, v2_3, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (_A4_1 * q1 + _A4_3 * v1_3)
-    x2 = p2 + h * (_A4_1 * q2 + _A4_3 * v2_3)
-    v1_4 = q1 + h * (_A4_1 * f1 + _A4_3 * g1_3)
-    v2_4 = q2 + h * (_A4_1 * f2 + _A4_3 * g2_3)
-    g1_4, g2_4 = accelerations(x1, x2, v1_4, v2_4, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (_A5_1 * q1 + _A5_3 * v1_3 + _A5_4 * v1_4)
-    x2 = p2 + h * (_A5_1 * q2 + _A5_3 * v2_3 + _A5_4 * v2_4)
-    v1_5 = q1 + h * (_A5_1 * f1 + _A5_3 * g1_3 + _A5_4 * g1_4)
-    v2_5 = q2 + h * (_A5_1 * f2 + _A5_3 * g2_3 + _A5_4 * g2_4)
-    g1_5, g2_5 = accelerations(x1, x2, v1_5, v2_5, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (_A6_1 * q1 + _A6_3 * v1_3 + _A6_4 * v1_4 + _A6_5 * v1_5)
-    x2 = p2 + h * (_A6_1 * q2 + _A6_3 * v2_3 + _A6_4 * v2_4 + _A6_5 * v2_5)
-    v1_6 = q1 + h * (_A6_1 * f1 + _A6_3 * g1_3 + _A6_4 * g1_4 + _A6_5 * g1_5)
-    v2_6 = q2 + h * (_A6_1 * f2 + _A6_3 * g2_3 + _A6_4 * g2_4 + _A6_5 * g2_5)
-    g1_6, g2_6 = accelerations(x1, x2, v1_6, v2_6, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (_A7_1 * q1 + _A7_3 * v1_3 + _A7_4 * v1_4 + _A7_5 * v1_5 + _A7_6 * v1_6)
-    x2 = p2 + h * (_A7_1 * q2 + _A7_3 * v2_3 + _A7_4 * v2_4 + _A7_5 * v2_5 + _A7_6 * v2_6)
-    v1_7 = q1 + h * (_A7_1 * f1 + _A7_3 * g1_3 + _A7_4 * g1_4 + _A7_5 * g1_5 + _A7_6 * g1_6)
-    v2_7 = q2 + h * (_A7_1 * f2 + _A7_3 * g2_3 + _A7_4 * g2_4 + _A7_5 * g2_5 + _A7_6 * g2_6)
-    g1_7, g2_7 = accelerations(x1, x2, v1_7, v2_7, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (
-        _A8_1 * q1 + _A8_3 * v1_3 + _A8_4 * v1_4 + _A8_5 * v1_5 + _A8_6 * v1_6 + _A8_7 * v1_7
-    )
-    x2 = p2 + h * (
-        _A8_1 * q2 + _A8_3 * v2_3 + _A8_4 * v2_4 + _A8_5 * v2_5 + _A8_6 * v2_6 + _A8_7 * v2_7
-    )
-    v1_8 = q1 + h * (
-        _A8_1 * f1 + _A8_3 * g1_3 + _A8_4 * g1_4 + _A8_5 * g1_5 + _A8_6 * g1_6 + _A8_7 * g1_7
-    )
-    v2_8 = q2 + h * (
-        _A8_1 * f2 + _A8_3 * g2_3 + _A8_4 * g2_4 + _A8_5 * g2_5 + _A8_6 * g2_6 + _A8_7 * g2_7
-    )
-    g1_8, g2_8 = accelerations(x1, x2, v1_8, v2_8, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (
-        _A9_1 * q1
-        + _A9_3 * v1_3
-        + _A9_4 * v1_4
-        + _A9_5 * v1_5
-        + _A9_6 * v1_6
-        + _A9_7 * v1_7
-        + _A9_8 * v1_8
-    )
-    x2 = p2 + h * (
-        _A9_1 * q2
-        + _A9_3 * v2_3
-        + _A9_4 * v2_4
-        + _A9_5 * v2_5
-        + _A9_6 * v2_6
-        + _A9_7 * v2_7
-        + _A9_8 * v2_8
-    )
-    v1_9 = q1 + h * (
-        _A9_1 * f1
-        + _A9_3 * g1_3
-        + _A9_4 * g1_4
-        + _A9_5 * g1_5
-        + _A9_6 * g1_6
-        + _A9_7 * g1_7
-        + _A9_8 * g1_8
-    )
-    v2_9 = q2 + h * (
-        _A9_1 * f2
-        + _A9_3 * g2_3
-        + _A9_4 * g2_4
-        + _A9_5 * g2_5
-        + _A9_6 * g2_6
-        + _A9_7 * g2_7
-        + _A9_8 * g2_8
-    )
-    g1_9, g2_9 = accelerations(x1, x2, v1_9, v2_9, ca, cb, cc, cp, cq)
-    x1 = p1 + h * (
-        _A10_1 * q1 + _A10_3 * v1_3 + _A10_4 * v1_4 + _A10_5 * v1_5 + _A10_6 * v1_6 + _A10_7 * v1_7
-    )
-    x2 = p2 + h * (
-        _A10_1 * q2 + _A10_3 * v2_3 + _A10_4 * v2_4 + _A10_5 * v2_5 + _A10_6 * v2_6 + _A10_7 * v2_7
-    )
-    v1_10 = q1 + h * (
-        _A10_1 * f1 + _A10_3 * g1_3 + _A10_4 * g1_4 + _A10_5 * g1_5 + _A10_6 * g1_6 + _A10_7 * g1_7
-    )
-    v2_10 = q2 + h * (
-        _A10_1 * f2 + _A10_3 * g2_3 + _A10_4 * g2_4 + _A10_5 * g2_5 + _A10_6 * g2_6 + _A10_7 * g2_7
-    )
-    g1_10, g2_10 = accelerations(x1, x2, v1_10, v2_10, ca, cb, cc, cp, cq)
+    k1a, k1b = rates(ya, fa), rates(yb, fb)
+    k2a, k2b = stage(ya, yb, h, _R2, (k1a,), (k1b,), coeffs)
+    k3a, k3b = stage(ya, yb, h, _R3, (k1a, k2a), (k1b, k2b), coeffs)
+    k4a, k4b = stage(ya, yb, h, _R4, (k1a, k3a), (k1b, k3b), coeffs)
+    k5a, k5b = stage(ya, yb, h, _R5, (k1a, k3a, k4a), (k1b, k3b, k4b), coeffs)
+    k6a, k6b = stage(ya, yb, h, _R6, (k1a, k3a, k4a, k5a), (k1b, k3b, k4b, k5b), coeffs)
+    k7a, k7b = stage(ya, yb, h, _R7, (k1a, k3a, k4a, k5a, k6a), (k1b, k3b, k4b, k5b, k6b),
+                     coeffs)  # fmt: skip
+    k8a, k8b = stage(ya, yb, h, _R8, (k1a, k3a, k4a, k5a, k6a, k7a),
+                     (k1b, k3b, k4b, k5b, k6b, k7b), coeffs)  # fmt: skip
+    k9a, k9b = stage(ya, yb, h, _R9, (k1a, k3a, k4a, k5a, k6a, k7a, k8a),
+                     (k1b, k3b, k4b, k5b, k6b, k7b, k8b), coeffs)  # fmt: skip
+    k10a, k10b = stage(ya, yb, h, _R10, (k1a, k3a, k4a, k5a, k6a, k7a),
+                       (k1b, k3b, k4b, k5b, k6b, k7b), coeffs)  # fmt: skip
     return (
-        (v1_3, v1_4, v1_5, v1_6, v1_7, v1_8, v1_9, v1_10),
-        (v2_3, v2_4, v2_5, v2_6, v2_7, v2_8, v2_9, v2_10),
-        (g1_3, g1_4, g1_5, g1_6, g1_7, g1_8, g1_9, g1_10),
-        (g2_3, g2_4, g2_5, g2_6, g2_7, g2_8, g2_9, g2_10),
+        (k1a, k3a, k4a, k5a, k6a, k7a, k8a, k9a, k10a),
+        (k1b, k3b, k4b, k5b, k6b, k7b, k8b, k9b, k10b),
     )
 
 
 @njit(**INLINE)
-def vern7_step(p1, p2, q1, q2, f1, f2, h, rtol, atol, ca, cb, cc, cp, cq):
-    """One Verner 7(6) step from (th1, th2, w1, w2) with accelerations (f1, f2) at the start.
+def _arm_error2(y, n, k, h, rtol, atol):
+    # The arm's squared scaled error: the tangential part of (c, s), and the rate.
+    e = combine((0.0, 0.0, 0.0), h, _ERRORS, (k[0], k[2], k[3], k[4], k[5], k[6], k[7], k[8]))
+    tangential = n[0] * e[1] - n[1] * e[0]
+    return scaled_error2(tangential, 1.0, 1.0, rtol, atol) + scaled_error2(
+        e[2], y[2], n[2], rtol, atol
+    )
 
-    Returns (th1, th2, w1, w2, f1, f2) at t + h and the squared RMS scaled error.
+
+@njit(**INLINE)
+def _project(n):
+    # Back onto the unit circle: 1/sqrt(r2) = 1 - d/2 + 3 d^2/8 + O(d^3) with d = r2 - 1, about
+    # the tolerance after a step, so the series is exact to ~1e-19 (and even in s: mirror-safe).
+    d = n[0] * n[0] + n[1] * n[1] - 1.0
+    f = 1.0 + d * (-0.5 + 0.375 * d)
+    return (n[0] * f, n[1] * f, n[2])
+
+
+@njit(**INLINE)
+def vern7_step(ya, yb, fa, fb, h, rtol, atol, coeffs):
+    """One Verner 7(6) step of both arms' (c, s, w) with accelerations (fa, fb) at the start.
+
+    Returns the new states (on the unit circle), their accelerations and the squared RMS scaled
+    error.
     """
-    v1, v2, g1s, g2s = vern7_stages(p1, p2, q1, q2, f1, f2, h, ca, cb, cc, cp, cq)
-    _, v1_4, v1_5, v1_6, v1_7, v1_8, v1_9, v1_10 = v1
-    _, v2_4, v2_5, v2_6, v2_7, v2_8, v2_9, v2_10 = v2
-    _, g1_4, g1_5, g1_6, g1_7, g1_8, g1_9, g1_10 = g1s
-    _, g2_4, g2_5, g2_6, g2_7, g2_8, g2_9, g2_10 = g2s
-    n1 = p1 + h * (
-        _B1 * q1 + _B4 * v1_4 + _B5 * v1_5 + _B6 * v1_6 + _B7 * v1_7 + _B8 * v1_8 + _B9 * v1_9
-    )
-    n2 = p2 + h * (
-        _B1 * q2 + _B4 * v2_4 + _B5 * v2_5 + _B6 * v2_6 + _B7 * v2_7 + _B8 * v2_8 + _B9 * v2_9
-    )
-    m1 = q1 + h * (
-        _B1 * f1 + _B4 * g1_4 + _B5 * g1_5 + _B6 * g1_6 + _B7 * g1_7 + _B8 * g1_8 + _B9 * g1_9
-    )
-    m2 = q2 + h * (
-        _B1 * f2 + _B4 * g2_4 + _B5 * g2_5 + _B6 * g2_6 + _B7 * g2_7 + _B8 * g2_8 + _B9 * g2_9
-    )
-    g1, g2 = accelerations(n1, n2, m1, m2, ca, cb, cc, cp, cq)
-    e_p1 = h * (
-        _E1 * q1
-        + _E4 * v1_4
-        + _E5 * v1_5
-        + _E6 * v1_6
-        + _E7 * v1_7
-        + _E8 * v1_8
-        + _E9 * v1_9
-        + _E10 * v1_10
-    )
-    e_p2 = h * (
-        _E1 * q2
-        + _E4 * v2_4
-        + _E5 * v2_5
-        + _E6 * v2_6
-        + _E7 * v2_7
-        + _E8 * v2_8
-        + _E9 * v2_9
-        + _E10 * v2_10
-    )
-    e_q1 = h * (
-        _E1 * f1
-        + _E4 * g1_4
-        + _E5 * g1_5
-        + _E6 * g1_6
-        + _E7 * g1_7
-        + _E8 * g1_8
-        + _E9 * g1_9
-        + _E10 * g1_10
-    )
-    e_q2 = h * (
-        _E1 * f2
-        + _E4 * g2_4
-        + _E5 * g2_5
-        + _E6 * g2_6
-        + _E7 * g2_7
-        + _E8 * g2_8
-        + _E9 * g2_9
-        + _E10 * g2_10
-    )
-    err2 = 0.25 * (
-        scaled_error2(e_p1, p1, n1, rtol, atol)
-        + scaled_error2(e_p2, p2, n2, rtol, atol)
-        + scaled_error2(e_q1, q1, m1, rtol, atol)
-        + scaled_error2(e_q2, q2, m2, rtol, atol)
-    )
-    return n1, n2, m1, m2, g1, g2, err2
+    ka, kb = vern7_stages(ya, yb, fa, fb, h, coeffs)
+    na = combine(ya, h, _WEIGHTS, (ka[0], ka[2], ka[3], ka[4], ka[5], ka[6], ka[7]))
+    nb = combine(yb, h, _WEIGHTS, (kb[0], kb[2], kb[3], kb[4], kb[5], kb[6], kb[7]))
+    err2 = 0.25 * (_arm_error2(ya, na, ka, h, rtol, atol) + _arm_error2(yb, nb, kb, h, rtol, atol))
+    na = _project(na)
+    nb = _project(nb)
+    ga, gb = circle_accelerations(na[0], na[1], na[2], nb[0], nb[1], nb[2], coeffs)
+    return na, nb, ga, gb, err2
 
 
 @njit(**INLINE)

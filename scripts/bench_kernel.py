@@ -48,29 +48,38 @@ N = 3162
 RULES = ("second", "first", "either")
 COMPILED = ("flip_times", "chaos_indicators", "simulate")
 
-# Floating-point operations of one RHS evaluation (dynamics.accelerations), counted on its
-# source with an FMA as 2 and a division or square root as 1: each trig.sincos 43 (reduction
-# 9, z 1, sine polynomial 13, cosine 15, quadrant 5), sin/cos of the difference 6, the two
-# right-hand sides 1 + 5 + 5, the inverse determinant 4, the two solves 8: 115.
-RHS_FLOPS = 115
+# Floating-point operations of one RHS evaluation, counted on its source with an FMA as 2 and a
+# division or square root as 1, per kernel version of a side. 2.2.0 (dynamics.accelerations on
+# angles): each trig.sincos 43 (reduction 9, z 1, sine polynomial 13, cosine 15, quadrant 5),
+# sin/cos of the difference 6, the two right-hand sides 1 + 5 + 5, the inverse determinant 4,
+# the two solves 8: 115. 2.3.0 (dynamics.circle_accelerations on (cos, sin, omega), no sincos):
+# the difference 6, B cos 1, right-hand sides 10, inverse determinant 4, solves 8, and the
+# rates of (cos, sin) 4: 33.
+RHS_FLOPS = {"2.2.0": 115, "2.3.0": 33}
+# Components per lane, and the work per step outside the stage sums that 2.3.0 adds: per arm the
+# tangential error 3 and the projection onto the unit circle 10.
+COMPONENTS = {"2.2.0": 4, "2.3.0": 6}
+EXTRA = {"2.2.0": 0, "2.3.0": 26}
 
 
-def step_flops(watched: int) -> int:
+def step_flops(watched: int, version: str) -> int:
     """Floating-point operations of one Verner 7(6) step attempt besides its RHS evaluations.
 
     Each stage value and the new state: a weighted sum of k terms and the update, 2k + 1 per
-    component (4 components); the error: 2k per component; the scaled norm 16 + 4; controller
-    and step bookkeeping 8; the near-the-top test 4 per watched pendulum.
+    component; the error: 2k per component; the scaled norm 16 + 4; controller and step
+    bookkeeping 8; the near-the-top test 4 per watched pendulum; `EXTRA`.
     """
     from rk_lanes import exact
 
     t = exact("vern7")
+    n = COMPONENTS[version]
     rows = [sum(1 for j in range(1, i) if t["a"].get((i, j), 0)) for i in range(2, t["stages"])]
     if not t["fsal"]:
         rows.append(sum(1 for j in range(1, t["stages"]) if t["a"].get((t["stages"], j), 0)))
     nb = sum(1 for w in t["b"].values() if w)
     ne = sum(1 for j in range(1, t["stages"] + 1) if t["b"].get(j, 0) != t["bhat"].get(j, 0))
-    return sum(4 * (2 * k + 1) for k in rows) + 4 * (2 * nb + 1) + 4 * 2 * ne + 20 + 8 + 4 * watched
+    stage_sums = sum(n * (2 * k + 1) for k in rows) + n * (2 * nb + 1) + n * 2 * ne
+    return stage_sums + 20 + 8 + 4 * watched + EXTRA[version]
 
 
 def peak_flops() -> tuple[float, str]:
@@ -171,6 +180,7 @@ def child_lanes(stride: int, repeat: int, chaos_stride: int) -> dict:
     pick = slice(0, a.size, chaos_stride)
     _, sec = timed(kernels.chaos_indicators, a[pick], b[pick], PHYSICS, t_max=25.0)
     found["chaos"] = a[pick].size / sec
+    found["version"] = kernels.KERNEL_VERSION
     return found
 
 
@@ -212,8 +222,10 @@ def lanes_table(runs: dict) -> None:
         for side, rows in runs.items():
             row = rows[0][rule]
             sec = float(np.median([run[rule]["sec"] for run in rows]))
+            version = "2.3.0" if rows[0].get("version", "2.2.0") >= "2.3" else "2.2.0"
             rhs = (row["acc"] + row["rej"]) * evaluations
-            flops = rhs * RHS_FLOPS + (row["acc"] + row["rej"]) * step_flops(1 + (rule == "either"))
+            attempt = step_flops(1 + (rule == "either"), version)
+            flops = rhs * RHS_FLOPS[version] + (row["acc"] + row["rej"]) * attempt
             gflops = flops * row["integrated"] / sec / 1e9
             print(f"{rule:7s} {side:9s} {row['cells'] / sec:9.0f} {base / sec:5.2f}x "
                   f"{row['acc']:6.0f} {row['rej']:5.0f} {rhs:8.0f} "

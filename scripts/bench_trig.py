@@ -1,33 +1,36 @@
-"""No trig in the right-hand side, if it pays (issue 21, item 3): variants against today's lanes.
+"""No trig in the right-hand side (issue 21, item 3): this tree's lanes against a baseline's.
 
-Variants, each run in the same process as today's lanes on the same points:
+Variants, each run in the same process on the same points:
 
-- `today`: kernels.flip_core.flip_times_core, its sincos (fdlibm's polynomials, about 1 ulp);
-- `sincos4`, `sincos3`: the same lanes with a sincos of 4 or 3 polynomial terms each
+- `baseline`: a git revision's lanes (`--baseline`, default 8003618: kernel 2.2.0, which
+  integrates (theta, omega) with fdlibm's sincos in every right-hand side), unpacked with
+  `git archive` and imported as a package of its own (scripts/sincos_lanes.py's `lanes_at`);
+- `sincos4`, `sincos3`: the baseline's lanes with a sincos of 4 or 3 polynomial terms each
   (scripts/sincos_lanes.py; worst errors 2.3e-12 and 1.8e-9); with an `f` (`sincos6f`,
   `sincos4f`) the quadrant is taken from the double n instead of an int64 conversion
-  (`sincos6f` is today's sincos to the bit, by other instructions);
-- `trigfree`: (cos, sin, omega) per arm, no trig in the step, back on the unit circle after each
-  step (scripts/trigfree_lanes.py); `trigfree-drift`: the same without renormalisation.
+  (`sincos6f` is the baseline's sincos to the bit, by other instructions; this tree's
+  kernels/trig.py since it was adopted);
+- `trigfree`: this tree's lanes (kernels.flip_core, kernel 2.3.0: (cos, sin, omega) per arm, no
+  trig in the step, back on the unit circle after each step).
 
 For two settings (the seed rule: point masses, second pendulum, pi, 25 s; `either` with rods,
-g = l = 1, 100 s) it prints, per variant and tolerance (today's default; for the trig-free
-variants also times each of `--factors`, their error norm being another):
+g = l = 1, 100 s) it prints, per variant and tolerance (the default; for `trigfree` also times
+each of `--factors`):
 
 - accuracy against scipy's DOP853 reference of scripts/check_accuracy.py (cached, chaos-limited
   points excluded): the fraction of well-conditioned points with the same verdict and a flip time
   within 0.01 s (the bar: 99.9 %), and the median and 99th percentile of |t - t_ref| over the
   points where both flip (a finer view than the bar); and the same fraction on `--self-points`
-  more starts against today's lanes at 1e-12 (a larger sample, not an independent method);
+  more starts against the baseline's lanes at 1e-12 (a larger sample, not an independent method);
 - speed on a mirror-symmetric sub-grid of the seed grid (as scripts/bench_kernel.py's: cells
   outside the island, one of each mirror pair, every cell integrated to its flip or t_max):
   cells per second of one thread (CPU time, the best of `--repeat` interleaved runs; wall time
-  beside it), accepted and rejected steps per cell, and the ratio to today's at its default;
+  beside it), accepted and rejected steps per cell, and the ratio to the baseline's;
 - whether each variant is mirror-symmetric bit for bit on the reference points, and whether its
-  flip times there are today's to the bit (`= today`).
+  flip times there are the baseline's to the bit (`= base`).
 
-    python scripts/bench_trig.py [--stride 41] [--repeat 3] [--factors 0.5,1,2]
-        [--variants today,sincos6f,sincos4,trigfree,trigfree-drift] [--workers 2]
+    python scripts/bench_trig.py [--baseline 8003618] [--stride 41] [--repeat 3]
+        [--factors 0.5,1,2] [--variants baseline,sincos6f,sincos4,trigfree] [--workers 2]
 """
 
 import argparse
@@ -42,7 +45,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_kernel  # noqa: E402
 import sincos_lanes  # noqa: E402
-import trigfree_lanes  # noqa: E402
 from check_accuracy import SETTINGS, reference, sample  # noqa: E402
 
 import kernels  # noqa: E402
@@ -50,37 +52,32 @@ from kernels.flip_core import flip_times_core  # noqa: E402
 from kernels.starts import mirror_unique  # noqa: E402
 
 CASES = {"point-second": 2000, "rod-either": 1000}  # reference points (tests/test_accuracy.py's)
-VARIANTS = ("today", "sincos6f", "sincos4", "sincos4f", "sincos3", "trigfree", "trigfree-drift")
-DEFAULT_VARIANTS = ("today", "sincos6f", "sincos4", "trigfree", "trigfree-drift")
-STATE_FIELDS = len(kernels.STATE_FIELDS)
+VARIANTS = ("baseline", "sincos6f", "sincos4", "sincos4f", "sincos3", "trigfree")
+DEFAULT_VARIANTS = ("baseline", "sincos6f", "sincos4", "trigfree")
 
 
-def runner(variant: str, cache: Path):
+def runner(variant: str, cache: Path, baseline: str):
     """run(a, b, physics, flip, tol, counting) -> (flip times, [accepted, rejected] per cell)."""
-    if variant.startswith("trigfree"):
-        renorm = variant == "trigfree"
-
-        def run_trigfree(a, b, physics, flip, tol, counting):
-            steps = np.zeros((a.size if counting else 0, 2), dtype=np.int64)
-            out = trigfree_lanes.trigfree_flip_times(a, b, physics, rtol=tol, renorm=renorm,
-                                                     steps=steps, **flip)  # fmt: skip
-            return out, steps.sum(axis=0) / max(a.size, 1)
-
-        return run_trigfree
-    core = flip_times_core
-    if variant != "today":
-        spec = variant[len("sincos") :]
-        package = sincos_lanes.lanes_with_sincos(int(spec[0]), cache, spec.endswith("f"))
-        core = package.flip_core.flip_times_core
+    core, fields = flip_times_core, len(kernels.STATE_FIELDS)
+    if variant != "trigfree":
+        source = sincos_lanes.revision_kernels(baseline, cache)
+        if variant == "baseline":
+            package = sincos_lanes.lanes_at(baseline, cache)
+        else:
+            spec = variant[len("sincos") :]
+            package = sincos_lanes.lanes_with_sincos(
+                int(spec[0]), cache, spec.endswith("f"), source
+            )
+        core, fields = package.flip_core.flip_times_core, len(package.flip_core.STATE_FIELDS)
 
     def run_lanes(a, b, physics, flip, tol, counting):
         pendulum = flip["pendulum"]
         out = np.empty(a.size)
-        states = np.empty((a.size, STATE_FIELDS))
+        states = np.empty((a.size, fields))
         steps = np.zeros((a.size if counting else 0, 2), dtype=np.int64)
         tau = physics.time_scale()
         core(
-            a, b, out, states, np.empty((0, STATE_FIELDS)), physics.coefficients(),
+            a, b, out, states, np.empty((0, fields)), physics.coefficients(),
             float(flip["t_max"]), pendulum in ("first", "either"),
             pendulum in ("second", "either"), float(flip.get("flip_angle", math.pi)), tol, tol,
             1e-2 * tau, 0.25 * tau, steps,
@@ -115,14 +112,14 @@ def grid_cells(setting: str, stride: int) -> tuple[np.ndarray, np.ndarray, int]:
     return ua, ub, a.size
 
 
-def self_reference(setting: str, n: int, today) -> tuple:
-    """n more starts (seed 2) with today's lanes at rtol = atol = 1e-12 as the reference, and
-    the mask of those within 1e-6 s (and of the same verdict) of 1e-13: a larger sample than
-    scipy's at no cost, though not independent of today's method."""
+def self_reference(setting: str, n: int, base) -> tuple:
+    """n more starts (seed 2) with the baseline's lanes at rtol = atol = 1e-12 as the reference,
+    and the mask of those within 1e-6 s (and of the same verdict) of 1e-13: a larger sample than
+    scipy's at no cost, though not independent of the baseline's method."""
     physics, flip = SETTINGS[setting]
     a, b = sample(SETTINGS[setting], n, 2)
-    t12, _ = today(a, b, physics, flip, 1e-12, False)
-    t13, _ = today(a, b, physics, flip, 1e-13, False)
+    t12, _ = base(a, b, physics, flip, 1e-12, False)
+    t13, _ = base(a, b, physics, flip, 1e-13, False)
     same = np.isinf(t12) == np.isinf(t13)
     near = np.isinf(t12) | (np.abs(t12 - np.where(np.isinf(t13), 0.0, t13)) < 1e-6)
     return a, b, t12, same & near
@@ -133,7 +130,7 @@ def measure(setting, points, self_points, variants, runs, factors, repeat, strid
     """The rows of one setting: accuracy, steps and speed per (variant, factor)."""
     physics, flip = SETTINGS[setting]
     base_tol = kernels.default_tolerance(flip["pendulum"])
-    sa, sb, s_ref, s_good = self_reference(setting, self_points, runs["today"])
+    sa, sb, s_ref, s_good = self_reference(setting, self_points, runs["baseline"])
     if points:
         a, b, t_ref, good, _ = reference(setting, points, 1, workers, cache)
     else:  # no scipy reference: accuracy on the self-reference alone, the mirror check there
@@ -147,12 +144,12 @@ def measure(setting, points, self_points, variants, runs, factors, repeat, strid
     print(f"\n{setting}: {scipy}; sub-grid "
           f"{cells} cells, {ga.size} integrated; default tolerance {base_tol:g}",
           flush=True)  # fmt: skip
-    print(f"self-reference: {sa.size} other points, today's lanes at 1e-12, "
+    print(f"self-reference: {sa.size} other points, the baseline's lanes at 1e-12, "
           f"{s_good.sum()} within 1e-6 s of 1e-13 (the rest excluded)", flush=True)  # fmt: skip
     rows = {}
     for v in variants:
         runs[v](ga[:16], gb[:16], physics, flip, base_tol, False)  # compile outside the timing
-        for f in factors if v.startswith("trigfree") else [1.0]:
+        for f in factors if v == "trigfree" else [1.0]:
             tol = base_tol * f
             got, _ = runs[v](a, b, physics, flip, tol, False)
             mirrored, _ = runs[v](-a, -b, physics, flip, tol, False)
@@ -169,11 +166,11 @@ def measure(setting, points, self_points, variants, runs, factors, repeat, strid
             cpu, wall = time.process_time() - c0, time.perf_counter() - w0
             row["cpu"] = min(row["cpu"], cpu)
             row["wall"] = min(row["wall"], wall)
-    base = rows.get(("today", 1.0))
+    base = rows.get(("baseline", 1.0))
     print(f"{'variant':15s} {'tol':>7s} {'agree %':>8s} {'median dt':>10s} {'p99 dt':>9s} "
           f"{'self %':>7s} {'self med':>8s} "
           f"{'mirror':>6s} {'acc':>6s} {'rej':>5s} {'cells/s':>8s} {'ratio':>6s} "
-          f"{'wall ratio':>10s} {'= today':>7s}")  # fmt: skip
+          f"{'wall ratio':>10s} {'= base':>7s}")  # fmt: skip
     for (v, _), r in rows.items():
         rate, med, p99 = r["acc"]
         ratio = base["cpu"] / r["cpu"] if base else math.nan
@@ -191,8 +188,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--setting", default="all", choices=["all", *CASES])
     parser.add_argument(
-        "--variants", default=",".join(DEFAULT_VARIANTS), help="today first: the baseline"
+        "--variants", default=",".join(DEFAULT_VARIANTS), help="baseline first: the ratios' base"
     )
+    parser.add_argument("--baseline", default=sincos_lanes.BASELINE, help="git revision")
     parser.add_argument(
         "--factors", default="0.5,1,2", help="trigfree's tolerances, times the default"
     )
@@ -210,14 +208,14 @@ def main() -> None:
     bad = sorted(set(variants) - set(VARIANTS))
     if bad:
         parser.error(f"--variants: unknown {', '.join(bad)} (known: {', '.join(VARIANTS)})")
-    if variants[0] != "today":
-        parser.error("--variants: must start with today (the baseline)")
+    if variants[0] != "baseline":
+        parser.error("--variants: must start with baseline")
     factors = [float(f) for f in args.factors.split(",")]
     if 1.0 not in factors:
         parser.error("--factors: must include 1 (the defaults, the ratios' baseline)")
-    runs = {v: runner(v, args.cache) for v in variants}
+    runs = {v: runner(v, args.cache, args.baseline) for v in variants}
     print("one thread; cells/s from CPU time, best of "
-          f"{args.repeat}; ratios against today's lanes at their default, same run")  # fmt: skip
+          f"{args.repeat}; ratios against the baseline's lanes, same run")  # fmt: skip
     points = dict(CASES) | {k: int(v) for k, v in (p.split("=") for p in args.points.split(","))}
     for setting in CASES if args.setting == "all" else [args.setting]:
         measure(setting, points[setting], args.self_points, variants, runs, factors, args.repeat,

@@ -1,12 +1,14 @@
-"""Today's flip-time lanes with a cheaper sincos (issue 21, item 3's intermediate variant).
+"""The baseline's flip-time lanes with a cheaper sincos (issue 21, item 3's intermediate variant).
 
-`lanes_with_sincos(terms)` copies kernels/ as a package of its own (`kernels_sincos<terms>`, in a
-cache folder) whose trig.py evaluates sin and cos with `terms` polynomial coefficients each
-beyond the first terms (kernels/trig.py, fdlibm's, has 6 and 6, about 1 ulp) and a two-term
-Cody-Waite reduction (its third term only matters beyond |x| ~ 2**20 * 1e-5). Everything else is
-the kernel's own code, so the lanes differ from today's in the sincos alone. The coefficients
-below are near-minimax fits on |r| <= pi/4 (`fit` recomputes them); the worst absolute errors of
-the doubles, evaluated in double arithmetic:
+`lanes_with_sincos(terms, cache, source=...)` copies a kernels/ folder (by default a git
+revision's, `revision_kernels`: kernel 2.2.0's theta lanes, which call sincos in every
+right-hand side; this tree's lanes have none since 2.3.0) as a package of its own
+(`kernels_sincos<terms>`, in a cache folder) whose trig.py evaluates sin and cos with `terms`
+polynomial coefficients each beyond the first terms (kernels/trig.py, fdlibm's, has 6 and 6, about
+1 ulp) and a two-term Cody-Waite reduction (its third term only matters beyond |x| ~ 2**20 *
+1e-5). Everything else is that revision's own code, so the lanes differ from it in the sincos
+alone. The coefficients below are near-minimax fits on |r| <= pi/4 (`fit` recomputes them); the
+worst absolute errors of the doubles, evaluated in double arithmetic:
 
     terms  sin (degree)   cos (degree)
       6    8e-17 (13)     1.4e-16 (14)   (fdlibm's own: about 1 ulp)
@@ -19,6 +21,7 @@ Both stay exactly odd and even, so mirror symmetry holds bit for bit.
 
 import importlib
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -26,7 +29,30 @@ import numpy as np
 
 import kernels.trig as trig
 
-KERNELS = Path(__file__).resolve().parents[1] / "kernels"
+ROOT = Path(__file__).resolve().parents[1]
+KERNELS = ROOT / "kernels"
+BASELINE = "8003618"  # kernel 2.2.0: the theta lanes the trig-free ones replaced
+
+
+def revision_kernels(revision: str, cache: Path) -> Path:
+    """kernels/ of a git revision of this repository, unpacked once under `cache` (git archive)."""
+    target = cache / "revisions" / revision
+    if not (target / "kernels" / "__init__.py").exists():
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision, "kernels"],
+                                 capture_output=True, check=True).stdout  # fmt: skip
+        target.mkdir(parents=True, exist_ok=True)
+        subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
+    return target / "kernels"
+
+
+def lanes_at(revision: str, cache: Path):
+    """The kernels package of a git revision, imported as `kernels_<revision>`."""
+    return _package(
+        f"kernels_{revision}",
+        {p.name: p.read_text() for p in revision_kernels(revision, cache).glob("*.py")},
+        cache,
+    )
+
 
 # Coefficients of z = r^2 in (sin r - r) / r^3 and (cos r - 1 + z / 2) / z^2, from `fit`.
 SIN = {
@@ -92,15 +118,18 @@ def _horner(coefficients: tuple) -> str:
     return text
 
 
-def lanes_with_sincos(terms: int, cache: Path, float_quadrant: bool = False):
-    """The package `kernels_sincos<terms>[f]`: kernels/ with trig.py replaced, imported.
+def lanes_with_sincos(terms: int, cache: Path, float_quadrant: bool = False,
+                      source: Path | None = None):  # fmt: skip
+    """The package `kernels_sincos<terms>[f]`: `source` (a kernels/ folder; by default this
+    tree's) with trig.py replaced, imported.
 
     terms 6 is kernels/trig.py's own sincos (with its three-term reduction), so that with
-    `float_quadrant` it gives today's results bit for bit, by other instructions.
+    `float_quadrant` it gives the source's results bit for bit, by other instructions.
     """
+    source = KERNELS if source is None else source
     name = f"kernels_sincos{terms}{'f' if float_quadrant else ''}"
-    root = cache / "sincos-lanes"
-    target = root / name
+    if source != KERNELS:
+        name += f"_{source.parent.name}"
     reduction, pio2_3 = "(x - n * _PIO2_1) - n * _PIO2_2", ""
     if terms == 6:
         reduction = f"({reduction}) - n * _PIO2_3"
@@ -110,8 +139,14 @@ def lanes_with_sincos(terms: int, cache: Path, float_quadrant: bool = False):
         terms=terms, sin=_horner(SIN[terms]), cos=_horner(COS[terms]), reduction=reduction,
         pio2_3=pio2_3, quadrant=quadrant, signs=signs,
     )  # fmt: skip
-    sources = {p.name: p.read_text() for p in KERNELS.glob("*.py")}
+    sources = {p.name: p.read_text() for p in source.glob("*.py")}
     sources["trig.py"] = trig
+    return _package(name, sources, cache)
+
+
+def _package(name: str, sources: dict[str, str], cache: Path):
+    root = cache / "sincos-lanes"
+    target = root / name
     stale = not target.exists() or any(
         not (target / f).exists() or (target / f).read_text() != text for f, text in sources.items()
     )

@@ -100,7 +100,10 @@ def test_island_cells_cost_nothing_unless_the_shifted_start_leaves_the_island(
     assert kernels.never_flips(*moved, physics).tolist() == [False, True]
     assert CERTAINTY.skip(job, theta1, theta2).tolist() == [False, True]
     assert skip_mask(job, job_metrics(job))(theta1, theta2).tolist() == [False, True]
-    given = {"flip_time": np.full(2, math.inf), LAST_STATES: np.full((2, 8), math.nan)}
+    given = {
+        "flip_time": np.full(2, math.inf),
+        LAST_STATES: np.full((2, len(kernels.STATE_FIELDS)), math.nan),
+    }
     flags = CERTAINTY.compute(job, theta1, theta2, given)["certainty"]
     shifted = kernels.flip_times(*moved, **job.kernel_kwargs())
     assert flags.tolist() == [FLAG_START * bool(np.isfinite(shifted[0])), 0]
@@ -123,7 +126,8 @@ def test_the_energy_flag_reads_the_main_integrations_last_state(tmp_path: Path) 
         assert bool((flags & FLAG_ENERGY).any()) == some
         assert np.isnan(error[kernels.never_flips(theta1, theta2)]).all()
     # Energy is H = T + V of the state: a state at rest where it started has no error.
-    start = np.array([[0.0, 0.1, 1.0, 2.0, 0.0, 0.0, 0.0, 0.0]])
+    cos_sin = (np.cos(1.0), np.sin(1.0), np.cos(2.0), np.sin(2.0))
+    start = np.array([[0.0, 0.1, 1.0, 2.0, 0.0, 0.0, 0.0, 0.0, *cos_sin]])
     assert energy_error(np.array([1.0]), np.array([2.0]), start, kernels.Pendulum()) == [0.0]
 
 

@@ -10,6 +10,7 @@ import kernels
 from kernels.crossings import crossing
 from kernels.dense_output import dense_value
 from kernels.flip_core import LANES, flip_times_core
+from kernels.state import MIRROR_SIGN
 
 SEED = kernels.Pendulum(model="point", g=9.81, length=1.0, mass=1.0)
 ROD = kernels.Pendulum(model="rod", g=1.0, length=1.0)
@@ -66,11 +67,11 @@ def test_agrees_with_scipy_dop853(case):
     assert checked >= 6
 
 
-def _integrate_every_point(a, b, physics, kw):
+def _integrate_every_point(a, b, physics, kw, states=None):
     # The lane core on every point: no island shortcut, no mirror de-duplication.
     c = physics.coefficients()
     out = np.empty(a.size)
-    states = np.empty((a.size, len(kernels.STATE_FIELDS)))
+    states = np.empty((a.size, len(kernels.STATE_FIELDS))) if states is None else states
     no_start = np.empty((0, len(kernels.STATE_FIELDS)))
     tau = physics.time_scale()
     tol = kernels.default_tolerance(kw["pendulum"])
@@ -94,6 +95,38 @@ def test_mirror_symmetry_is_bit_exact(points, pendulum):
     # ...and the wrapper's answer for both is that same value.
     both = kernels.flip_times(np.concatenate([a, -a]), np.concatenate([b, -b]), SEED, **kw)
     np.testing.assert_array_equal(both, np.concatenate([mirrored, mirrored]))
+
+
+@settings(max_examples=10, deadline=None)
+@given(starts, st.sampled_from([math.pi, TWO_PI]))
+def test_the_mirror_starts_saved_state_is_the_mirror_image_to_the_bit(points, angle):
+    # The pipeline writes a mirror tile's states as the sign-flipped states of its partner
+    # (kernels.state.MIRROR_SIGN), so they must be what the lanes compute, zeros' signs and all
+    # (cell centres are never exactly 0: at the equilibrium every field is a zero, signed).
+    a, b = np.array([p for p in points if p[0] != 0.0 and p[1] != 0.0] or [(0.5, 2.5)]).T
+    kw = dict(t_max=3.0, pendulum="either", flip_angle=angle)
+    states, mirrored = (np.empty((a.size, len(kernels.STATE_FIELDS))) for _ in range(2))
+    _integrate_every_point(a, b, SEED, kw, states)
+    _integrate_every_point(-a, -b, SEED, kw, mirrored)
+    signed = states * np.array(MIRROR_SIGN, dtype=np.float64)
+    assert signed.tobytes() == mirrored.tobytes()
+
+
+def test_the_saved_angles_count_the_turns_as_a_trajectory_does():
+    # theta = atan2(sin, cos) + 2 pi turns in the saved state: the turns the lanes counted are
+    # those of `simulate`'s never-wrapped angles at the state's time (short horizon, starts
+    # that swing over the top several times; well-conditioned at both tolerances).
+    rng = np.random.default_rng(8)
+    a, b = rng.uniform(2.6, 3.1, (2, 40)) * rng.choice([-1.0, 1.0], (2, 40))
+    _, states = kernels.flip_times(a, b, SEED, t_max=4.0, pendulum="first", flip_angle=TWO_PI,
+                                   with_states=True, rtol=1e-12, atol=1e-12)  # fmt: skip
+    kept = np.isfinite(states[:, 0])
+    passes = 0
+    for i in np.flatnonzero(kept):
+        path = kernels.simulate(a[i], b[i], [states[i, 0]], SEED, rtol=1e-12, atol=1e-12)[0, 0]
+        np.testing.assert_allclose(states[i, 2:4], path[:2], atol=1e-6)
+        passes += int(abs(path[1]) > math.pi)
+    assert kept.sum() >= 20 and passes >= 5  # second arms past the top, counted
 
 
 @settings(max_examples=25, deadline=None)

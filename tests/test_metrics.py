@@ -112,7 +112,7 @@ def test_a_flip_just_before_t_max_may_round_up_in_float32(tmp_path: Path) -> Non
     theta1, theta2 = np.array([2.0]), np.array([2.5])
     values = {
         "flip_time": np.array([np.float32(3.4)]),
-        CONTINUATION: np.full((1, 8), np.nan),
+        CONTINUATION: np.full((1, len(kernels.STATE_FIELDS)), np.nan),
         HORIZON: np.array([3.4]),
         "status": np.array([STATUS_FLIPPED]),
     }

@@ -1,10 +1,12 @@
-"""The prototypes of issue 21, item 3 (scripts/trigfree_lanes.py, scripts/sincos_lanes.py).
+"""The trig-free lanes against the theta lanes they replaced (kernel 2.2.0, git revision
+8003618), and the cheaper sincos of scripts/sincos_lanes.py (issue 21, item 3).
 
-The lane tests compile a whole prototype lane loop (minutes on a cold cache), so they are slow:
+The comparison compiles the baseline's lanes (minutes on a cold cache), so it is slow:
 pytest -m slow tests/test_trigfree.py
 """
 
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -59,48 +61,21 @@ def test_a_cheaper_sincos_is_exactly_odd_and_even_and_within_its_error(tmp_path)
 @pytest.mark.parametrize(
     ("physics", "kw"),
     [
-        (SEED, dict(pendulum="second", rtol=4e-9)),
-        (ROD, dict(pendulum="either", t_max=100.0, rtol=1e-10)),
-        (SEED, dict(pendulum="second", flip_angle=2 * math.pi, rtol=4e-9)),
-    ],
-)
-def test_trigfree_lanes_are_mirror_symmetric_bit_for_bit(physics, kw):
-    import trigfree_lanes
-
-    a, b = _starts(physics, kw["pendulum"], 150, 5)
-    got = trigfree_lanes.trigfree_flip_times(a, b, physics, **kw)
-    np.testing.assert_array_equal(trigfree_lanes.trigfree_flip_times(-a, -b, physics, **kw), got)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("renorm", [True, False])
-@pytest.mark.parametrize(
-    ("physics", "kw"),
-    [
         (SEED, dict(pendulum="second")),
         (SEED, dict(pendulum="second", flip_angle=2 * math.pi)),
         (ROD, dict(pendulum="either", t_max=100.0)),
     ],
 )
-def test_trigfree_lanes_agree_with_todays_lanes_at_a_tight_tolerance(physics, kw, renorm):
+def test_trigfree_lanes_agree_with_the_theta_lanes_at_a_tight_tolerance(physics, kw, tmp_path):
     # At 1e-11 both integrate far below the 0.01 s bar; what differs is chaos-limited starts
     # (about 1 % of random starts for these rules, PHYSICS.md).
-    import trigfree_lanes
-
+    try:
+        baseline = sincos_lanes.lanes_at(sincos_lanes.BASELINE, tmp_path)
+    except subprocess.CalledProcessError:
+        pytest.skip(f"no git history with {sincos_lanes.BASELINE} here")
     a, b = _starts(physics, kw["pendulum"], 300, 7)
-    got = trigfree_lanes.trigfree_flip_times(a, b, physics, rtol=1e-11, renorm=renorm, **kw)
-    ref = kernels.flip_times(a, b, physics, rtol=1e-11, atol=1e-11, **kw)
+    got = kernels.flip_times(a, b, physics, rtol=1e-11, atol=1e-11, **kw)
+    ref = baseline.flip_times(a, b, baseline.Pendulum(**vars(physics)), rtol=1e-11, atol=1e-11,
+                              **kw)  # fmt: skip
     assert _agreement(got, ref) >= 0.97
     assert np.isfinite(got).sum() > 100  # enough flips for the comparison to mean something
-
-
-@pytest.mark.slow
-def test_a_full_turn_comes_after_passing_the_top_in_trigfree_lanes():
-    # The 2 pi rule counts signed passages over the top: |theta| = 2 pi needs one net passage.
-    import trigfree_lanes
-
-    a, b = _starts(SEED, "second", 300, 11)
-    half = trigfree_lanes.trigfree_flip_times(a, b, SEED, rtol=4e-9)
-    full = trigfree_lanes.trigfree_flip_times(a, b, SEED, rtol=4e-9, flip_angle=2 * math.pi)
-    assert np.all(full[np.isfinite(full)] > half[np.isfinite(full)])
-    assert np.isfinite(full).sum() > 50

@@ -1,6 +1,7 @@
 """Verner's 7(6) pair of the flip-time lanes: its coefficients, its order, its interpolant, its
 energy drift."""
 
+import math
 import sys
 from fractions import Fraction
 from pathlib import Path
@@ -11,6 +12,7 @@ from scipy.integrate import solve_ivp
 import kernels
 import kernels.dense_output as dense
 import kernels.verner7 as v7
+from kernels.dynamics import circle_accelerations
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -79,27 +81,33 @@ def _reference(state, t):
 
 
 def test_one_step_and_its_interpolant_are_of_seventh_order():
+    # On each arm's (cos, sin, omega), compared with theta from scipy at rtol 1e-13.
     p1, p2, q1, q2 = 1.9, 2.2, 0.3, -0.4
     co = SEED.coefficients()
-    f1, f2 = v7.accelerations(p1, p2, q1, q2, *co)
+    ya, yb = (math.cos(p1), math.sin(p1), q1), (math.cos(p2), math.sin(p2), q2)
+    fa, fb = circle_accelerations(*ya, *yb, co)
     sol = _reference([p1, p2, q1, q2], 0.2)
     errors, mid_errors = [], []
     for h in (0.2, 0.1):
-        n1, n2, m1, m2, g1, g2, err2 = v7.vern7_step(p1, p2, q1, q2, f1, f2, h, 1e-9, 1e-9, *co)
-        errors.append(np.max(np.abs(np.array([n1, n2, m1, m2]) - sol(h))))
+        na, nb, ga, gb, err2 = v7.vern7_step(ya, yb, fa, fb, h, 1e-9, 1e-9, co)
+        got = [math.atan2(na[1], na[0]), math.atan2(nb[1], nb[0]), na[2], nb[2]]
+        errors.append(np.max(np.abs(np.array(got) - sol(h))))
+        assert abs(na[0] ** 2 + na[1] ** 2 - 1.0) < 1e-15  # back on the unit circle
         # The end's accelerations are those of the new state (the next step's first stage), to
         # the rounding of a separately compiled call (FMA contraction may differ by an ulp).
-        end = v7.accelerations(n1, n2, m1, m2, *co)
-        np.testing.assert_allclose((g1, g2), end, rtol=1e-14)
-        # Verner's interpolant ends on the step's end (to the rounding of its weights, which
-        # reach 1200 and cancel); in between its error is O(h^8) like the step's.
-        c1, c2 = dense.vern7_dense(p1, p2, q1, q2, f1, f2, h, n1, n2, m1, m2, g1, g2, *co)
-        assert abs(dense.dense_value(c1, 1.0) - n1) < 1e-13
-        assert abs(dense.dense_value(c2, 1.0) - n2) < 1e-13
-        assert (dense.dense_value(c1, 0.0), dense.dense_value(c2, 0.0)) == (p1, p2)
+        np.testing.assert_allclose((ga, gb), circle_accelerations(*na, *nb, co), rtol=1e-14)
+        # Verner's interpolant ends on the step's end before its projection onto the circle,
+        # which is radial: at the step's angles (to the rounding of its weights, which reach
+        # 1200 and cancel); in between its error is O(h^8) like the step's.
+        polys = dense.vern7_dense(ya, yb, fa, fb, h, na, nb, ga, gb, co)
+        c1, s1, c2, s2 = (dense.dense_value(c, 1.0) for c in polys)
+        assert abs(math.atan2(s1, c1) - got[0]) < 1e-13
+        assert abs(math.atan2(s2, c2) - got[1]) < 1e-13
+        assert [dense.dense_value(c, 0.0) for c in polys] == [ya[0], ya[1], yb[0], yb[1]]
         mid_errors.append(
-            max(abs(dense.dense_value(c, s) - sol(s * h)[k]) for s in (0.3, 0.5, 0.7)
-                for k, c in enumerate((c1, c2)))
+            max(abs(math.atan2(dense.dense_value(polys[2 * k + 1], s),
+                               dense.dense_value(polys[2 * k], s)) - sol(s * h)[k])
+                for s in (0.3, 0.5, 0.7) for k in (0, 1))
         )  # fmt: skip
     # Local error O(h^8): halving h divides it by about 2^8 = 256, the interpolant's too.
     assert 2**7 < errors[0] / errors[1] < 2**9.5

@@ -13,14 +13,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
-import kernels
 from pipeline.config import Job
 from pipeline.metrics.base import ArraySpec, Cells, Metric
 from pipeline.metrics.flip_time import LAST_STATES
+
+if TYPE_CHECKING:
+    from kernels.dynamics import Pendulum
 
 __all__ = [
     "CERTAINTY",
@@ -73,13 +76,15 @@ def changed(
 
 
 def energy_error(
-    theta1: Cells, theta2: Cells, states: npt.NDArray[np.float64], physics: kernels.Pendulum
+    theta1: Cells, theta2: Cells, states: npt.NDArray[np.float64], physics: Pendulum
 ) -> npt.NDArray[np.float64]:
-    """|H(state) - H(start)| / Q per cell: states as kernels.STATE_FIELDS rows, starts at rest.
+    """|H(state) - H(start)| / Q per cell: states as kernels/state.py's rows, starts at rest.
 
     Q = g m2 a2 (J) is the second arm's energy scale (m g l for point masses); NaN where the
     kernel integrated nothing (the island, starts over the top).
     """
+    import kernels
+
     column = {name: states[:, k] for k, name in enumerate(kernels.STATE_FIELDS)}
     now = kernels.energy(
         column["theta1"], column["theta2"], column["omega1"], column["omega2"], physics
@@ -91,6 +96,8 @@ def energy_error(
 def _compute(
     job: Job, theta1: Cells, theta2: Cells, given: Mapping[str, npt.NDArray]
 ) -> Mapping[str, npt.NDArray]:
+    import kernels
+
     settings = job.certainty
     kwargs = job.kernel_kwargs()
     flip_time = np.asarray(given["flip_time"], dtype=np.float64)
@@ -107,6 +114,8 @@ def _compute(
 
 def _skip(job: Job, theta1: Cells, theta2: Cells) -> npt.NDArray[np.bool_]:
     # No integration where the start and the moved start both lie in the island.
+    import kernels
+
     moved = shifted_starts(theta1, theta2, job.certainty.epsilon)
     island = kernels.never_flips(theta1, theta2, **job.island_kwargs())
     return island & kernels.never_flips(*moved, **job.island_kwargs())

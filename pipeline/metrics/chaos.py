@@ -14,7 +14,6 @@ from collections.abc import Mapping
 import numpy as np
 import numpy.typing as npt
 
-import kernels
 from pipeline.config import Job
 from pipeline.metrics.base import SCRATCH, ArraySpec, Cells, Metric
 
@@ -41,6 +40,8 @@ SCRATCH_VALUES = tuple(SCRATCH + name for name in _INDICATORS)
 
 def chaos_values(job: Job, theta1: Cells, theta2: Cells) -> dict[str, npt.NDArray]:
     """lyapunov (1/s), megno and flips of flat cell centres (rad): one integration."""
+    import kernels  # here, not at import: the metrics' table needs no compiler
+
     lyapunov, megno, flips = kernels.chaos_indicators(
         theta1, theta2, **job.chaos.kernel_kwargs(job.physics.pendulum(), job.flip)
     )

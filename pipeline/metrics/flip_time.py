@@ -13,7 +13,7 @@ from collections.abc import Mapping
 import numpy as np
 import numpy.typing as npt
 
-import kernels
+from kernels.state import MIRROR_SIGN, STATE_FIELDS, UNITS
 from pipeline.config import Job
 from pipeline.metrics.base import DONE_ARRAY, ArraySpec, Cells, Metric
 
@@ -38,7 +38,7 @@ STATUS_CANNOT_FLIP = 3
 STATUS_MEANINGS = {"0": "pending", "1": "flipped", "2": "no flip by t_max", "3": "cannot flip"}
 STATUS_CODES = {int(code) for code in STATUS_MEANINGS}
 # Scratch for later metrics of the same tile (never stored): each cell's integrator state at
-# the start of its last accepted step (kernels.STATE_FIELDS; NaN where nothing was integrated).
+# the start of its last accepted step (kernels/state.py; NaN where nothing was integrated).
 LAST_STATES = "_last_states"
 
 HORIZON = "horizon"
@@ -67,10 +67,14 @@ def status_codes(
 
 
 def _island(job: Job, theta1: Cells, theta2: Cells) -> npt.NDArray[np.bool_]:
+    import kernels  # here, not at import: reading a store's layout needs no compiler
+
     return kernels.never_flips(theta1, theta2, **job.island_kwargs())
 
 
 def _compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray]:
+    import kernels
+
     flip_time, states = kernels.flip_times(theta1, theta2, **job.kernel_kwargs(), with_states=True)
     status = status_codes(flip_time, _island(job, theta1, theta2))
     return (
@@ -84,7 +88,7 @@ def _compute(job: Job, theta1: Cells, theta2: Cells) -> Mapping[str, npt.NDArray
 def continuation_values(
     states: npt.NDArray[np.float64], status: npt.NDArray[np.uint8]
 ) -> dict[str, npt.NDArray[np.float64]]:
-    """The continuation array of cells: their states (n, 8) where still swinging, else NaN."""
+    """The continuation array of cells: their states (n, 12) where still swinging, else NaN."""
     return {CONTINUATION: np.where((status == STATUS_NO_FLIP)[:, None], states, np.nan)}
 
 
@@ -127,7 +131,7 @@ def _check(job: Job, theta1: Cells, theta2: Cells, values: Mapping[str, npt.NDAr
 
 
 def _states(values: Mapping[str, npt.NDArray]) -> npt.NDArray[np.float64]:
-    return np.asarray(values[CONTINUATION]).reshape(-1, len(kernels.STATE_FIELDS))
+    return np.asarray(values[CONTINUATION]).reshape(-1, len(STATE_FIELDS))
 
 
 FLIP_TIME = Metric(
@@ -139,10 +143,11 @@ FLIP_TIME = Metric(
             "float64",
             np.nan,
             "integrator state at the start of the last step (cells still swinging at t_max); "
-            "s, s, rad, rad, rad/s, rad/s, rad/s^2, rad/s^2",
-            fields=kernels.STATE_FIELDS,
-            # Time and step stay under the mirror; angles, rates and accelerations flip.
-            mirror_sign=(1, 1, -1, -1, -1, -1, -1, -1),
+            + UNITS,
+            fields=STATE_FIELDS,
+            # Time, step and cosines stay under the mirror; sines, rates, accelerations and
+            # passages over the top flip.
+            mirror_sign=MIRROR_SIGN,
         ),
         ArraySpec(HORIZON, "float64", np.nan, "t_max this cell's values hold to", "s"),
         ArraySpec(
