@@ -10,6 +10,7 @@ import xarray as xr
 import zarr
 from conftest import tiny_config
 
+from kernels.state import STATE_FIELDS
 from pipeline.config import load_job
 from pipeline.metrics import STATUS_MEANINGS
 from pipeline.store import (
@@ -33,7 +34,7 @@ def _write(job, tile, flip_time, status, mirror=None) -> None:
     # A finished tile of no swinging cell: no state to keep.
     values = {
         "flip_time": flip_time,
-        "continuation/state": np.full((*tile.shape, 8), np.nan),
+        "continuation/state": np.full((*tile.shape, len(STATE_FIELDS)), np.nan),
         "horizon": np.full(tile.shape, job.flip.t_max),
         "status": status,
     }
@@ -55,7 +56,8 @@ def test_layout_through_xarray(job) -> None:
     # The map and its horizon; the saved states are in a group of their own.
     assert set(ds.data_vars) == {"flip_time", "horizon", "status"}
     state = zarr.open_group(job.store, mode="r")["continuation/state"]
-    assert state.shape == (24, 32, 8) and state.chunks == (8, 8, 8)
+    fields = len(STATE_FIELDS)  # 12 since kernel 2.3.0 (kernels/state.py)
+    assert state.shape == (24, 32, fields) and state.chunks == (8, 8, fields)
     assert state.metadata.dimension_names == ("theta2", "theta1", "field")
     assert ds.theta1.values.tobytes() == centres(job.grid.theta1, 32).tobytes()
     assert ds.theta2.values.tobytes() == centres(job.grid.theta2, 24).tobytes()
