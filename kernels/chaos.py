@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from .chaos_core import chaos_core
 from .dynamics import SEED_PENDULUM, Pendulum
-from .flips import watched
+from .rules import watched
 from .starts import as_angles, mirror_unique
 
 # rtol = atol of the variational integration: tests/test_chaos.py and scripts/check_chaos.py

@@ -1,4 +1,5 @@
-"""The flip rule, the energy island, default tolerances, and the public `flip_times`.
+"""The energy island and the public `flip_times` (the flip rules and their tolerances:
+kernels/rules.py).
 
 `flip_times` validates, allocates, skips what needs no integration (starts already over the
 angle, the island, one of each mirror pair) and hands the rest to `flip_core`; with
@@ -13,21 +14,9 @@ import numpy.typing as npt
 
 from .dynamics import SEED_PENDULUM, Pendulum
 from .flip_core import flip_times_core
+from .rules import default_tolerance, watched
 from .starts import as_angles, mirror_unique
 from .state import MIRROR_SIGN, STATE_FIELDS
-
-PENDULUMS = ("second", "first", "either")
-
-# Default rtol = atol per watched pendulum, for Verner's 7(6) pair with its interpolant (README,
-# "Accuracy"; measured by scripts/check_accuracy.py against scipy's DOP853, kernel 2.2.0): at the
-# default every well-conditioned reference point agrees, and at twice the default the bar (99.9 %)
-# still holds. The second pendulum agreed on 1974/1974 well-conditioned seed points up to 6e-9,
-# 1973 at 8e-9 and 1972 (under the bar) at 1e-8; the first, far more sensitive to integration
-# error, on 687/687 up to 2e-9 and 685 at 3e-9; the rod's `either` over 100 s, the most
-# demanding, on 999/999 up to 2e-10, 998 (the bar's edge) at 3e-10 and 997 at 5e-10. The first's
-# 1e-10 also keeps a late (18.7 s) rod flip within 1e-4 s of the reference (tests/test_flips.py;
-# 1.6e-4 at 3e-10).
-DEFAULT_TOLERANCE = {"second": 4e-9, "first": 1e-10, "either": 1e-10}
 
 # A saved state under the mirror (th1, th2) -> (-th1, -th2) (kernels/state.py).
 _MIRROR_SIGN = np.array(MIRROR_SIGN, dtype=np.float64)
@@ -35,19 +24,6 @@ _MIRROR_SIGN = np.array(MIRROR_SIGN, dtype=np.float64)
 FLIP_ANGLES = (math.pi, 2 * math.pi)
 _NO_START = np.empty((0, len(STATE_FIELDS)))
 _NO_STEPS = np.empty((0, 2), dtype=np.int64)  # no step counting
-
-
-def default_tolerance(pendulum: str) -> float:
-    """The default rtol (= atol) of `flip_times` for a flip rule."""
-    watched(pendulum)
-    return DEFAULT_TOLERANCE[pendulum]
-
-
-def watched(pendulum: str) -> tuple[bool, bool]:
-    """(first watched, second watched) for a flip rule, or ValueError."""
-    if pendulum not in PENDULUMS:
-        raise ValueError(f"pendulum: expected one of {PENDULUMS}, got {pendulum!r}")
-    return pendulum in ("first", "either"), pendulum in ("second", "either")
 
 
 def island_margin(

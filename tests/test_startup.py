@@ -123,5 +123,6 @@ def test_a_small_job_with_default_settings_runs_here_without_dask(tmp_path: Path
     status = _probe(["status", "small.zarr"], cwd=tmp_path)
     assert status["status"] == 0
     assert "tiles: 1 / 1 done" in str(status["out"])
-    # status reads the store's metadata as JSON and lists its done markers: no zarr.
-    assert "zarr" not in status["loaded"], status["loaded"]
+    # status reads the store's metadata as JSON and lists its done markers (no zarr), names the
+    # job's tolerances without the compiler (kernels/rules.py), and prints through rich.
+    assert status["loaded"] == ["rich"], status["loaded"]

@@ -114,6 +114,30 @@ def test_a_tile_whose_data_write_fails_gets_no_done_marker(job) -> None:
     assert done_tiles(job.store, plan) == [tile]
 
 
+def test_the_last_array_given_is_the_commit_marker_as_an_extension_needs(job) -> None:
+    # An extension commits a tile with its horizon, after flip_time, the states and status
+    # (pipeline/compute/extension.py): a status write that fails must leave the horizon old, or
+    # the tile reads as extended with a stale status and `resume` passes it by (a SIGKILL
+    # between the two writes once did that).
+    create_store(job, "k-1")
+    tile = plan_tiles(job.grid)[0]
+    by_name = {spec.name: spec for spec in store_arrays(job)}
+    order = [by_name[name] for name in ("flip_time", "continuation/state", "status", "horizon")]
+    values = {
+        "flip_time": np.zeros((8, 8)),
+        "continuation/state": np.full((8, 8, len(STATE_FIELDS)), np.nan),
+        "status": np.ones((8, 8), np.uint8),
+        "horizon": np.full((8, 8), 40.0),
+    }
+    (job.store / "status" / "c").write_text("not a folder")
+    with pytest.raises(OSError):
+        write_tile(job.store, tile, values, order)
+    assert not (job.store / "horizon" / "c").exists()
+    (job.store / "status" / "c").unlink()
+    write_tile(job.store, tile, values, order)
+    assert (zarr.open_array(job.store, path="horizon", mode="r")[tile.rows, tile.cols] == 40).all()
+
+
 def test_done_tiles_come_from_one_listing_and_damage_is_for_verify(job) -> None:
     # A status chunk damaged after it was written still lists as done (nothing is read per
     # tile, so status and planning stay fast on 30,000 tiles); verify reads it and says so.

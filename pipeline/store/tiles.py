@@ -28,20 +28,23 @@ def write_tile(
 
     `map_index` is the map's index along a sweep's leading dimensions (none without a sweep).
 
-    `values` holds each array of `arrays` in the tile's shape. Every array but the done marker
-    is written at once (their chunks are independent: one zarr event-loop round, IO and
-    compression overlapping), and the marker only after all of them. zarr's local store writes
-    each chunk to a temporary file and renames it, so a killed writer leaves a chunk either old
-    or new; writing the marker last means a tile whose marker is all non-zero has every other
-    array in place (tests/test_store_recovery.py, tests/test_store.py).
+    `values` holds each array of `arrays` in the tile's shape. The last of `arrays` is the
+    tile's commit marker (a run's done marker, an extension's `horizon`): every other array is
+    written at once (their chunks are independent: one zarr event-loop round, IO and
+    compression overlapping), and the marker only after all of them, in the tile and its mirror.
+    zarr's local store writes each chunk to a temporary file and renames it, so a killed writer
+    leaves a chunk either old or new; writing the marker last means a tile whose marker is
+    written has every other array in place (tests/test_store_recovery.py, tests/test_store.py,
+    tests/test_extension.py).
     """
     from zarr.core.sync import sync
 
+    if not arrays:
+        return
     root = open_store(location).zarr_root()
-    data = [spec for spec in arrays if spec.name != DONE_ARRAY]
-    marker = [spec for spec in arrays if spec.name == DONE_ARRAY]
+    *data, marker = arrays
     sync(_write_arrays(root, data, tile, values, mirror, map_index))
-    sync(_write_arrays(root, marker, tile, values, mirror, map_index))
+    sync(_write_arrays(root, [marker], tile, values, mirror, map_index))
 
 
 async def _write_arrays(
