@@ -73,7 +73,8 @@ def session(browser, store: Path, tmp_path_factory: pytest.TempPathFactory):
     """(page, outside requests, screenshot folder, store): one page kept across the tests."""
     shots = tmp_path_factory.mktemp("screenshots")
     outside = Outside()
-    with explorer(store, "--size", str(SIZE)) as url:
+    # --no-compute: the explorer of the stored map alone, as before live detail (and no cluster).
+    with explorer(store, "--size", str(SIZE), "--no-compute") as url:
         page = open_page(browser, url, outside)
         wait_for_draw(page, None, "view")
         yield page, outside, shots, store
@@ -240,7 +241,7 @@ def test_a_store_being_written_gains_coloured_area_on_the_page(browser, tmp_path
     outside = Outside()
     try:
         wait_for(lambda: (tmp_path / "live.zarr" / "status" / "c").exists(), 60, "the store")
-        with explorer(tmp_path / "live.zarr", "--refresh", "0.3") as url:
+        with explorer(tmp_path / "live.zarr", "--refresh", "0.3", "--no-compute") as url:
             page = open_page(browser, url, outside)
             state = wait_for_draw(page, None, "view")
             box = frame_box(page)

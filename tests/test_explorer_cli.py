@@ -123,12 +123,30 @@ def test_the_explorer_reads_a_store_on_s3_as_a_local_one(s3, store: Path) -> Non
     assert not remote.changed() and remote.pending_fraction() == 0.0
 
 
-@pytest.mark.parametrize(("number", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_a_signal_stops_the_explorer_quietly(store: Path, number: int, status: int) -> None:
-    # The real console script, as a service manager or a terminal stops it.
+def test_explore_refuses_bad_live_detail_options_in_one_line(store: Path, capsys) -> None:
+    for options, word in [
+        (["--workers", "0"], "--workers"),
+        (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+        (["--cache-limit", "lots"], "--cache-limit"),
+        (["--window", "nowhere"], "--window"),
+    ]:
+        assert main(["explore", str(store), "--no-browser", *options]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and word in err[0], err
+
+
+@pytest.mark.parametrize(
+    ("number", "status", "options"),
+    [(signal.SIGTERM, 143, ["--workers", "1"]), (signal.SIGINT, 130, ["--no-compute"])],
+)
+def test_a_signal_stops_the_explorer_quietly(
+    store: Path, number: int, status: int, options: list[str]
+) -> None:
+    # The real console script, as a service manager or a terminal stops it; with live detail
+    # it first starts a LocalCluster and names its dashboard.
     command = [str(Path(sys.executable).with_name("dpfractal")), "explore", str(store)]
     server = subprocess.Popen(
-        [*command, "--no-browser", "--port", "0"],
+        [*command, "--no-browser", "--port", "0", *options],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -136,6 +154,9 @@ def test_a_signal_stops_the_explorer_quietly(store: Path, number: int, status: i
     try:
         assert server.stdout is not None
         line = server.stdout.readline()  # blocks until the server is up (or has died)
+        if "--workers" in options:
+            assert line.startswith("dask dashboard at http://127.0.0.1:"), line
+            line = server.stdout.readline()
         assert line.startswith("explorer at http://127.0.0.1:"), line + server.stderr.read()
         url = line.split()[2]
         with urllib.request.urlopen(url, timeout=60) as page:

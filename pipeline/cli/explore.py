@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+import contextlib
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -10,6 +12,12 @@ from pipeline.cli.options import CommandError, StoreArg, store_option
 from pipeline.cli.progress import terminal
 from pipeline.cli.stores import reads_store
 from pipeline.errors import Interrupted
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from pipeline.pictures import Window
+    from pipeline.store import StoreLocation
 
 __all__ = ["COMMANDS", "explore"]
 
@@ -25,12 +33,33 @@ def explore(
         float, typer.Option(help="Seconds between checks for tiles a running job has written.")
     ] = 2.0,
     size: Annotated[int, typer.Option(help="Longer side of the map on the page (px).")] = 600,
+    window: Annotated[
+        str | None, typer.Option(help="Open at this named zoom window of the job (its zooms:).")
+    ] = None,
+    compute: Annotated[
+        bool,
+        typer.Option(
+            "--compute/--no-compute",
+            help="Compute detail finer than the map (or past it) live on a dask cluster.",
+        ),
+    ] = True,
+    workers: Annotated[
+        int | None,
+        typer.Option(help="LocalCluster worker processes for live detail (default: CPUs - 1)."),
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Use the dask scheduler at this address instead.")
+    ] = None,
+    cache_limit: Annotated[
+        str, typer.Option(help="Size limit of the live-detail cache beside the map (e.g. 500M).")
+    ] = "1G",
 ) -> None:
     """Pan and zoom the map in a browser, hover for a cell's values, click for its pendulum.
 
     Serves a Bokeh app on 127.0.0.1 until Ctrl-C or SIGTERM; it needs nothing from the network.
+    Views finer than the stored cells are computed live on a dask cluster and cached beside
+    the map (STORE.live.zarr), least recently used tiles dropped past --cache-limit.
     """
-    from pipeline.explorer import serve_explorer
 
     if not 0 <= port <= 65535:
         raise CommandError(f"--port: expected 0 to 65535, got {port}")
@@ -38,19 +67,90 @@ def explore(
         raise CommandError(f"--refresh: expected a positive number of seconds, got {refresh}")
     if not 16 <= size <= 4096:
         raise CommandError(f"--size: expected 16 to 4096 px, got {size}")
+    if workers is not None and workers < 1:
+        raise CommandError(f"--workers: expected at least 1, got {workers}")
+    if workers is not None and scheduler is not None:
+        raise CommandError("give one of --workers and --scheduler, not both")
+    limit = _bytes(cache_limit)
     location = store_option(str(store), "STORE")
+    start = _named_window(location, window)
 
     def started(url: str) -> None:
         terminal().print(f"explorer at {url}  (Ctrl-C stops it)")
 
     try:
-        serve_explorer(
-            location, port=port, open_browser=browser, refresh_s=refresh, started=started, size=size
-        )
+        with _live_client(compute, workers, scheduler) as client:
+            from pipeline.explorer import serve_explorer
+
+            serve_explorer(
+                location,
+                port=port,
+                open_browser=browser,
+                refresh_s=refresh,
+                started=started,
+                size=size,
+                client=client,
+                start=start,
+                cache_limit=limit,
+            )
     except Interrupted as exc:
         # SIGTERM or Ctrl-C is how a server is stopped: no error line, the usual 128 + signal
         # (tests/test_explorer_cli.py::test_sigterm_stops_the_explorer_quietly).
         raise typer.Exit(128 + exc.signal_number) from None
+
+
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def _bytes(text: str) -> int:
+    """A size such as 500M or 2G (powers of 1024) in bytes."""
+    number, unit = text.strip().upper().removesuffix("B"), ""
+    if number and number[-1] in _UNITS:
+        number, unit = number[:-1], number[-1]
+    try:
+        value = float(number) * _UNITS[unit]
+    except ValueError:
+        value = -1.0
+    if not value >= 2**20:
+        raise CommandError(
+            f"--cache-limit: expected a size of at least 1M (e.g. 500M), got {text!r}"
+        )
+    return int(value)
+
+
+def _named_window(location: StoreLocation, name: str | None) -> Window | None:
+    if name is None:
+        return None
+    from pipeline.pictures import open_map, read_map_info
+
+    zooms = read_map_info(open_map(location)).zooms
+    if name not in zooms:
+        known = ", ".join(sorted(zooms)) or "none"
+        raise CommandError(f"--window: the job names no zoom window {name!r} (it has: {known})")
+    return zooms[name]
+
+
+@contextlib.contextmanager
+def _live_client(
+    compute: bool, workers: int | None, scheduler: str | None
+) -> Iterator[Client | None]:
+    """The dask client live detail runs on (None with --no-compute); its dashboard printed."""
+    if not compute:
+        yield None
+        return
+    from pipeline.cluster_settings import Cluster
+    from pipeline.compute.cluster import cluster_client, dashboard_link, local_cpus
+
+    settings = (
+        Cluster(scheduler=scheduler)
+        if scheduler is not None
+        else Cluster(workers=workers or max(1, local_cpus() - 1))
+    )
+    with cluster_client(settings) as client:
+        link = dashboard_link(client)
+        if link is not None:
+            terminal().print(f"dask dashboard at {link}")
+        yield client
 
 
 COMMANDS = [(explore, "dpfractal explore out/seed-10M.zarr --port 5006")]

@@ -1,8 +1,11 @@
 """The explorer's page, one Bokeh document per browser tab.
 
 The map is one RGBA image the size of the plot's frame: on every pan or zoom the server draws
-the visible window afresh (MapView.picture) and replaces it. Requests coalesce: while a picture
-is being drawn, further range changes only record the newest window, which is drawn next.
+the visible window afresh (MapView.picture) and replaces it. Range events are debounced
+(DEBOUNCE_MS) and coalesce: a burst of them draws the newest window once. With live detail
+(`DetailOverlay`), that picture is provisional where the view is finer than the map, and tiles
+computed on the cluster are painted over it as they land. The page's URL carries its window,
+layer and scale (`?theta1=a,b&theta2=c,d&layer=...&scale=...`), kept current by the browser.
 Hovering reads the cell under the pointer from the store; a click opens the pendulum panel.
 """
 
@@ -18,19 +21,23 @@ import numpy as np
 from bokeh.document import Document
 from bokeh.events import MouseMove, Tap
 from bokeh.layouts import column, row
-from bokeh.models import Button, CheckboxGroup, ColumnDataSource, Div, Range1d, Select
+from bokeh.models import Button, CheckboxGroup, ColumnDataSource, CustomJS, Div, Range1d, Select
 from bokeh.plotting import figure
 
+from pipeline.explorer.link import URL_SYNC, read_link
+from pipeline.explorer.live import LiveTiles
+from pipeline.explorer.overlay import DetailOverlay
 from pipeline.explorer.panel import PendulumPanel
-from pipeline.explorer.view import MapView
+from pipeline.explorer.view import Cell, MapView
 from pipeline.pictures import SCHEMES, ColourScale, Window, write_legend
 from pipeline.store import StoreLocation
 
-__all__ = ["MAP_PX", "Explorer"]
+__all__ = ["DEBOUNCE_MS", "MAP_PX", "Explorer"]
 
 log = logging.getLogger(__name__)
 
 MAP_PX = 600  # the longer side of the map's frame
+DEBOUNCE_MS = 100  # a range change waits this long for the next before the map is drawn
 
 
 def _shown_location(location: StoreLocation, saved: Path | str) -> str:
@@ -51,12 +58,26 @@ class Explorer:
     """The widgets and callbacks of one session over one store."""
 
     def __init__(
-        self, doc: Document, location: StoreLocation, refresh_s: float, size: int = MAP_PX
+        self,
+        doc: Document,
+        location: StoreLocation,
+        refresh_s: float,
+        size: int = MAP_PX,
+        live: LiveTiles | None = None,
+        start: Window | None = None,
     ) -> None:
         self.doc = doc
         self.view = MapView(location)
         info = self.view.info
         extent = info.extent
+        link = read_link(doc)
+        start = link.window or start or extent
+        # With live detail the plot may go anywhere on the (θ1, θ2) plane, not only the map.
+        bounds = (
+            (extent.theta1, extent.theta2)
+            if live is None
+            else ((min(-np.pi, extent.theta1[0]), max(np.pi, extent.theta1[1])),) * 2
+        )
         aspect = (extent.theta2[1] - extent.theta2[0]) / (extent.theta1[1] - extent.theta1[0])
         self.width, self.height = (
             (size, max(1, round(size * aspect)))
@@ -67,8 +88,8 @@ class Explorer:
             name="map",
             frame_width=self.width,
             frame_height=self.height,
-            x_range=Range1d(*extent.theta1, bounds=extent.theta1),
-            y_range=Range1d(*extent.theta2, bounds=extent.theta2),
+            x_range=Range1d(*start.theta1, bounds=bounds[0]),
+            y_range=Range1d(*start.theta2, bounds=bounds[1]),
             tools="pan,wheel_zoom,box_zoom,reset",
             active_scroll="wheel_zoom",
             toolbar_location="right",
@@ -87,7 +108,13 @@ class Explorer:
         self.layer = Select(
             title="layer", value="flip_time", options=[x.name for x in self.view.layers]
         )
-        self.scheme = Select(title="colour scale", value="log", options=list(SCHEMES))
+        if link.layer in self.layer.options:
+            self.layer.value = link.layer
+        self.scheme = Select(
+            title="colour scale",
+            value=link.scale if link.scale in SCHEMES else "log",
+            options=list(SCHEMES),
+        )
         self.island = CheckboxGroup(labels=["island boundary"], active=[])
         self.key = Div(name="key")
         self.readout = Div(name="readout", text="hover over the map", width=320)
@@ -111,11 +138,40 @@ class Explorer:
         for rng in (self.plot.x_range, self.plot.y_range):
             rng.on_change("start", self._ranges_moved)
             rng.on_change("end", self._ranges_moved)
+        sync = CustomJS(
+            args={
+                "x": self.plot.x_range,
+                "y": self.plot.y_range,
+                "layer": self.layer,
+                "scale": self.scheme,
+            },
+            code=URL_SYNC,
+        )
+        for model, attrs in (
+            (self.plot.x_range, ("start", "end")),
+            (self.plot.y_range, ("start", "end")),
+            (self.layer, ("value",)),
+            (self.scheme, ("value",)),
+        ):
+            for attr in attrs:
+                model.js_on_change(attr, sync)
+        self.overlay = (
+            None
+            if live is None
+            else DetailOverlay(
+                live, info, doc.session_context.id if doc.session_context else str(id(doc))
+            )
+        )
+        self._painting = False
+        if self.overlay is not None:
+            overlay = self.overlay
+            doc.on_session_destroyed(lambda _context: overlay.close())
         self.layer.on_change("value", self._restyle)
         self.scheme.on_change("value", self._restyle)
         self.island.on_change("active", self._restyle)
         self._drawing = False
         self._draws = 0
+        self._base_text = ""
         self._draw_key()
         self._draw()
         doc.add_periodic_callback(self._refresh, max(100, round(refresh_s * 1000)))
@@ -133,7 +189,7 @@ class Explorer:
     def _ranges_moved(self, _attr: str, _old: float, _new: float) -> None:
         if not self._drawing:  # one draw per burst of range changes, of the newest window
             self._drawing = True
-            self.doc.add_next_tick_callback(self._draw)
+            self.doc.add_timeout_callback(self._draw, DEBOUNCE_MS)
 
     def _restyle(self, _attr: str, _old: object, _new: object) -> None:
         self._draw_key()
@@ -158,16 +214,39 @@ class Explorer:
         except ValueError as exc:  # a window the ranges passed through, such as an empty one
             log.debug("no picture of %s: %s", window, exc)
             return
-        image = np.ascontiguousarray(rgba).view(np.uint32).reshape(rgba.shape[:2])
+        live = ""
+        if self.overlay is not None and self.layer.value == "flip_time":
+            rgba = self.overlay.start(window, rgba, self._scale(), self._tile_landed)
+            live = self.overlay.paint()[1]
+        self._show(rgba, window)
         (a, b), (c, d) = window.theta1, window.theta2
-        self.source.data = {"image": [image], "x": [a], "y": [c], "dw": [b - a], "dh": [d - c]}
         pending = self.view.pending_fraction()
         self._draws += 1
-        self.state.text = (
+        self._base_text = (
             f"view {b - a:.4g} × {d - c:.4g} rad from level {level} "
             f"in {time.perf_counter() - start:.2f} s (picture {self._draws})"
             + (f"; {pending:.0%} of the map not computed yet" if pending > 0 else "")
         )
+        self.state.text = self._base_text + live
+
+    def _show(self, rgba: np.ndarray, window: Window) -> None:
+        image = np.ascontiguousarray(rgba).view(np.uint32).reshape(rgba.shape[:2])
+        (a, b), (c, d) = window.theta1, window.theta2
+        self.source.data = {"image": [image], "x": [a], "y": [c], "dw": [b - a], "dh": [d - c]}
+
+    def _tile_landed(self) -> None:
+        # Called on the landing thread: only schedule (the one thread-safe Document method).
+        if not self._painting:
+            self._painting = True
+            self.doc.add_next_tick_callback(self._repaint)
+
+    def _repaint(self) -> None:
+        self._painting = False
+        if self.overlay is None or self.overlay.window is None or self._drawing:
+            return
+        rgba, live = self.overlay.paint()
+        self._show(rgba, self.overlay.window)
+        self.state.text = self._base_text + live
 
     def _draw_key(self) -> None:
         layer = self.view.layer(self.layer.value)
@@ -183,8 +262,12 @@ class Explorer:
             encoded = base64.b64encode(path.read_bytes()).decode()
         self.key.text = f'<img src="data:image/png;base64,{encoded}" alt="colour key">'
 
+    def _cell(self, theta1: float, theta2: float) -> Cell | None:
+        live = None if self.overlay is None else self.overlay.cell(theta1, theta2)
+        return live or self.view.cell(theta1, theta2)
+
     def _hover(self, event: MouseMove) -> None:
-        cell = self.view.cell(event.x, event.y)
+        cell = self._cell(event.x, event.y)
         if cell is None:
             self.readout.text = "off the map"
             return
@@ -201,7 +284,7 @@ class Explorer:
         )
 
     def _click(self, event: Tap) -> None:
-        cell = self.view.cell(event.x, event.y)
+        cell = self._cell(event.x, event.y)
         if cell is not None:
             self.panel.open(cell)
 

@@ -1,0 +1,108 @@
+"""One page's live detail: the provisional picture of its view and the tiles painted over it.
+
+The page draws the stored map first (upsampled where the view is finer than its cells: the
+provisional picture), asks the server's `LiveTiles` for the view's quadtree tiles, and repaints
+the same base with whatever has arrived each time a tile lands, without touching the store.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import numpy.typing as npt
+
+import kernels
+from pipeline.explorer.detail import Detail, LiveCell, find_live_cell, paint_detail, plan_detail
+from pipeline.explorer.live import LiveTiles
+from pipeline.explorer.view import Cell
+from pipeline.pictures import ColourScale, MapInfo, Window
+
+__all__ = ["DetailOverlay"]
+
+
+class DetailOverlay:
+    """The live part of one page over one map; `notify` is called (from any thread) on news."""
+
+    def __init__(self, live: LiveTiles, info: MapInfo, page: str) -> None:
+        self.live = live
+        self.info = info
+        self.page = page
+        self.detail = Detail(())
+        self.window: Window | None = None
+        self._base: npt.NDArray[np.uint8] | None = None
+        self._scale: ColourScale | None = None
+        self._since = time.perf_counter()
+        self._lock = threading.Lock()
+
+    def start(
+        self,
+        window: Window,
+        base: npt.NDArray[np.uint8],
+        scale: ColourScale,
+        notify,
+    ) -> npt.NDArray[np.uint8]:
+        """A new view: plan its detail, ask for it, and paint what is already at hand."""
+        height, width = base.shape[:2]
+        detail = plan_detail(window, width, height, self.info.extent, self.info.shape)
+        with self._lock:
+            self.window, self.detail, self._base, self._scale = window, detail, base, scale
+            self._since = time.perf_counter()
+        self.live.want(self.page, detail.tiles, notify)
+        return self.paint()[0]
+
+    def paint(self) -> tuple[npt.NDArray[np.uint8], str]:
+        """The view's picture with every arrived tile, and a line saying how far it has got."""
+        with self._lock:
+            window, detail, base, scale = self.window, self.detail, self._base, self._scale
+            since = self._since
+        if base is None or window is None or scale is None:
+            raise ValueError("no view yet")
+        if not detail.passes:
+            return base, ""
+        rgba = base.copy()
+        arrived, wanted = paint_detail(rgba, window, detail, self.live, scale)
+        levels = "/".join(str(level) for level in detail.levels)
+        if arrived < wanted:
+            text = (
+                f"; provisional: live detail {arrived}/{wanted} tiles (quadtree level {levels}, "
+                f"{self.live.pending()} computing)"
+            )
+        else:
+            text = (
+                f"; live detail complete: {wanted} tiles (quadtree level {levels}) "
+                f"in {time.perf_counter() - since:.2f} s"
+            )
+        across = min(window.theta1[1] - window.theta1[0], window.theta2[1] - window.theta2[0])
+        epsilon = self.info.job.certainty.epsilon
+        if across < epsilon:
+            text += (
+                f"; the view is narrower than the certainty layer's start shift ε = {epsilon:g} "
+                "rad: what it shows here is the integration, not the physics"
+            )
+        return rgba, text
+
+    def cell(self, theta1: float, theta2: float) -> Cell | None:
+        """The finest computed live cell under (θ1, θ2) (rad) in this view, as a map's cell."""
+        with self._lock:
+            detail = self.detail
+        found: LiveCell | None = find_live_cell(theta1, theta2, detail, self.live)
+        if found is None:
+            return None
+        island = kernels.never_flips(
+            np.array([found.theta1]), np.array([found.theta2]), **self.info.job.island_kwargs()
+        )
+        status = 3 if bool(island[0]) else 1 if np.isfinite(found.flip_time) else 2
+        return Cell(
+            row=found.row,
+            col=found.col,
+            theta1=found.theta1,
+            theta2=found.theta2,
+            flip_time=found.flip_time,
+            status=status,
+            layers={"quadtree level": float(found.level)},
+        )
+
+    def close(self) -> None:
+        self.live.forget(self.page)
