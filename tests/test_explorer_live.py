@@ -33,7 +33,7 @@ def client():
 
     from pipeline.compute.cluster import local_cluster
 
-    with local_cluster(1) as cluster, Client(cluster) as client:
+    with local_cluster(1) as cluster, Client(cluster, set_as_default=False) as client:
         yield client
 
 

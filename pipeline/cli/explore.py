@@ -138,6 +138,8 @@ def _live_client(
     if not compute:
         yield None
         return
+    import dask
+
     from pipeline.cluster_settings import Cluster
     from pipeline.compute.cluster import cluster_client, dashboard_link, local_cpus
 
@@ -146,7 +148,10 @@ def _live_client(
         if scheduler is not None
         else Cluster(workers=workers or max(1, local_cpus() - 1))
     )
-    with cluster_client(settings) as client:
+    # The map's own reads stay in this process (threads): a client made the default dask
+    # scheduler would ship every picture's array work to the cluster the tiles need
+    # (tests/test_explorer_zoom.py::test_a_later_server_serves_a_viewed_link_from_the_cache).
+    with cluster_client(settings) as client, dask.config.set(scheduler="threads"):
         link = dashboard_link(client)
         if link is not None:
             terminal().print(f"dask dashboard at {link}")

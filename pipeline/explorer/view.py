@@ -22,7 +22,7 @@ import xarray as xr
 import zarr
 
 from pipeline.pictures import ColourScale, Frame, MapInfo, Window, open_levels, read_map_info
-from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA
+from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA, shade_times
 from pipeline.pictures.geometry import WindowError, overlapping_cells
 from pipeline.pictures.raster import frame_canvas, render_frame
 from pipeline.store import StoreLocation, last_advanced, open_store
@@ -127,6 +127,8 @@ class MapView:
         Pixels outside the map are grey, as not computed.
         """
         frame = Frame(window, width, height)
+        if layer == "flip_time" and not island and self._finer_than_cells(window, width, height):
+            return self._upsampled(window, width, height, scale), 0
         try:
             if layer == "flip_time":
                 picture = render_frame(
@@ -139,6 +141,43 @@ class MapView:
             rgba = np.empty((height, width, 4), np.uint8)
             rgba[...] = PENDING_RGBA
             return rgba, 0
+
+    def _finer_than_cells(self, window: Window, width: int, height: int) -> bool:
+        (rows, cols), extent = self.info.shape, self.info.extent
+        return (window.theta1[1] - window.theta1[0]) / width < (
+            extent.theta1[1] - extent.theta1[0]
+        ) / cols and (window.theta2[1] - window.theta2[0]) / height < (
+            extent.theta2[1] - extent.theta2[0]
+        ) / rows
+
+    def _upsampled(
+        self, window: Window, width: int, height: int, scale: ColourScale
+    ) -> npt.NDArray[np.uint8]:
+        """A window finer than the cells: each pixel the stored cell holding its centre.
+
+        Read from the few cells in view alone; datashader cannot resample a window narrower
+        than a cell or two, which a live zoom reaches at once.
+        """
+        (rows, cols), extent = self.info.shape, self.info.extent
+        index = []
+        for (low, high), (lo, hi), n, px in (
+            (window.theta1, extent.theta1, cols, width),
+            (window.theta2, extent.theta2, rows, height),
+        ):
+            centres = low + (np.arange(px) + 0.5) * ((high - low) / px)
+            index.append(np.floor((centres - lo) / ((hi - lo) / n)).astype(np.int64))
+        cols_at, rows_at = index
+        inside_c = (cols_at >= 0) & (cols_at < cols)
+        inside_r = (rows_at >= 0) & (rows_at < rows)
+        rgba = np.empty((height, width, 4), np.uint8)
+        rgba[...] = PENDING_RGBA
+        if inside_c.any() and inside_r.any():
+            c0, c1 = cols_at[inside_c].min(), cols_at[inside_c].max() + 1
+            r0, r1 = rows_at[inside_r].min(), rows_at[inside_r].max() + 1
+            block = shade_times(self._arrays["flip_time"][r0:r1, c0:c1], scale)
+            picked = block[np.ix_(rows_at[inside_r] - r0, cols_at[inside_c] - c0)]
+            rgba[np.ix_(np.flatnonzero(inside_r), np.flatnonzero(inside_c))] = picked
+        return rgba
 
     def cell(self, theta1: float, theta2: float) -> Cell | None:
         """The stored cell whose area holds (θ1, θ2), read from its chunk alone; None: off it."""
