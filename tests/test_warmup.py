@@ -100,7 +100,7 @@ _HOLD = """
 import fcntl, os, time
 from kernels import entry_points
 from pipeline.compute.warmup import LOCK_NAME
-path = os.path.join(entry_points.cache_path("simulate"), LOCK_NAME)
+path = os.path.join(entry_points.live_cache_path("simulate"), LOCK_NAME)
 os.makedirs(os.path.dirname(path), exist_ok=True)
 handle = open(path, "a")
 fcntl.flock(handle, fcntl.LOCK_EX)

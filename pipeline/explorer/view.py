@@ -127,8 +127,6 @@ class MapView:
         Pixels outside the map are grey, as not computed.
         """
         frame = Frame(window, width, height)
-        if layer == "flip_time" and not island and self._finer_than_cells(window, width, height):
-            return self._upsampled(window, width, height, scale), 0
         try:
             if layer == "flip_time":
                 picture = render_frame(
@@ -141,6 +139,12 @@ class MapView:
             rgba = np.empty((height, width, 4), np.uint8)
             rgba[...] = PENDING_RGBA
             return rgba, 0
+        except ValueError:
+            # datashader cannot resample a window only a cell or two across, which a live zoom
+            # reaches at once: each pixel is then the stored cell holding its centre.
+            if layer != "flip_time" or not self._finer_than_cells(window, width, height):
+                raise
+            return self._upsampled(window, width, height, scale), 0
 
     def _finer_than_cells(self, window: Window, width: int, height: int) -> bool:
         (rows, cols), extent = self.info.shape, self.info.extent
@@ -153,11 +157,8 @@ class MapView:
     def _upsampled(
         self, window: Window, width: int, height: int, scale: ColourScale
     ) -> npt.NDArray[np.uint8]:
-        """A window finer than the cells: each pixel the stored cell holding its centre.
-
-        Read from the few cells in view alone; datashader cannot resample a window narrower
-        than a cell or two, which a live zoom reaches at once.
-        """
+        """A window finer than the cells: each pixel the stored cell holding its centre, read
+        from the few cells in view alone (no island boundary drawn)."""
         (rows, cols), extent = self.info.shape, self.info.extent
         index = []
         for (low, high), (lo, hi), n, px in (
