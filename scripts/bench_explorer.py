@@ -11,6 +11,15 @@ Baseline, in the same run: the whole map loaded into memory in this process (wha
 without windowed reads would hold), its time and the memory it takes.
 
     .venv/bin/python scripts/bench_explorer.py out/seed-10M.zarr --steps 12
+
+With --live, the live detail instead (issue 23): `explore --workers N` on the store (its live
+cache, STORE.live.zarr, is removed first so nothing is served from an earlier run), then a
+zoom from the whole map to a --live-width rad view at the bud's edge, timed in the page to the
+provisional picture, the end of the first (quarter) pass and the full view; then --zooms quick
+zooms in a row about that edge (each waiting only for its provisional picture), the server's
+resident memory sampled throughout, and the tasks left on the cluster after the last.
+
+    .venv/bin/python scripts/bench_explorer.py out/quickstart.zarr --live --workers 2
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ from pathlib import Path
 import psutil
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from browser import (  # noqa: E402
     Outside,
     chromium,
@@ -70,7 +80,16 @@ def main() -> None:
     parser.add_argument("--pans", type=int, default=6)
     parser.add_argument("--size", type=int, default=600)
     parser.add_argument("--screenshot", type=Path, help="write the bud's view here (PNG)")
+    parser.add_argument("--live", action="store_true", help="time live detail instead")
+    parser.add_argument("--live-width", type=float, default=0.02, help="rad across the view")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--zooms", type=int, default=50)
     args = parser.parse_args()
+    if args.live:
+        from live_bench import bench_live
+
+        bench_live(args)
+        return
 
     from pipeline.pictures import open_map, read_map_info, zoom_windows
 

@@ -71,6 +71,8 @@ class LiveTiles:
             if values is not None:
                 self._held.move_to_end(tile)
                 return values
+            if tile in self._futures:  # being computed: not in the cache either
+                return None
         values = self.cache.read(tile) if self.cache is not None else None
         if values is not None:
             self._hold(tile, values)

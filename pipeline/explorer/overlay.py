@@ -65,9 +65,12 @@ class DetailOverlay:
         arrived, wanted = paint_detail(rgba, window, detail, self.live, scale)
         levels = "/".join(str(level) for level in detail.levels)
         if arrived < wanted:
+            coarse = detail.passes[0]
+            done = sum(self.live.get(tile) is not None for tile in coarse)
+            first = f"first pass {done}/{len(coarse)}, " if len(detail.passes) > 1 else ""
             text = (
-                f"; provisional: live detail {arrived}/{wanted} tiles (quadtree level {levels}, "
-                f"{self.live.pending()} computing)"
+                f"; provisional: live detail {arrived}/{wanted} tiles ({first}quadtree level "
+                f"{levels}, {self.live.pending()} computing)"
             )
         else:
             text = (
