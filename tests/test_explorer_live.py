@@ -13,7 +13,7 @@ from conftest import tiny_config, wait_for
 
 import kernels
 from pipeline.config import load_job
-from pipeline.explorer.cache import LiveCache, live_cache_path, cache_size
+from pipeline.explorer.cache import LiveCache, cache_size, live_cache_path
 from pipeline.explorer.detail import paint_detail, plan_detail
 from pipeline.explorer.link import parse_link
 from pipeline.explorer.live import LiveTiles, tile_times

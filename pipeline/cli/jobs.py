@@ -181,6 +181,11 @@ def status(
     terminal().print(f"horizon: {_horizon(job)}")
     terminal().print(f"last advanced: {when}")
     terminal().print(f"verified: {_verified(job, advanced)}")
+    from pipeline.explorer.cache import cache_size
+
+    live = cache_size(job.store)
+    size = "none" if live is None else f"{live / 2**20:.1f} MB"
+    terminal().print(f"live-detail cache: {size} (`explore` computes past the stored cells)")
 
 
 def _horizon(job: Job) -> str:

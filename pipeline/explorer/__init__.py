@@ -8,8 +8,25 @@ itself (no CDN), so it works with no network:
     serve_explorer("out/seed-10M.zarr", port=5006)
 """
 
-from pipeline.explorer.pendulum import Swing, swing
-from pipeline.explorer.server import serve_explorer
-from pipeline.explorer.view import Cell, Layer, MapView, find_layers
-
 __all__ = ["Cell", "Layer", "MapView", "Swing", "find_layers", "serve_explorer", "swing"]
+
+# Each name is loaded from its module on first use (PEP 562, as in `kernels`): `status` reads
+# the size of a map's live-detail cache (pipeline.explorer.cache) without loading Bokeh.
+_HOMES = {
+    "Cell": "view",
+    "Layer": "view",
+    "MapView": "view",
+    "Swing": "pendulum",
+    "find_layers": "view",
+    "serve_explorer": "server",
+    "swing": "pendulum",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    home = __import__(f"{__name__}.{_HOMES[name]}", fromlist=[name])
+    value = getattr(home, name)
+    globals()[name] = value
+    return value

@@ -17,13 +17,16 @@ import shutil
 import threading
 import zlib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-import zarr
 
 from pipeline.explorer.quadtree import QUAD_CELLS, QuadTile
 from pipeline.store import StoreLocation
+
+if TYPE_CHECKING:
+    import zarr
 
 __all__ = ["CACHE_LIMIT", "LiveCache", "live_cache_path", "cache_size"]
 
@@ -61,6 +64,8 @@ class LiveCache:
         self.limit = limit
         self._lock = threading.Lock()
         self._writes = 0
+        import zarr  # here, so that `cache_size` (for `status`) does not load it
+
         group = zarr.open_group(str(path), mode="a")
         if group.attrs.get("result_hash") != result_hash:
             if path.exists():
