@@ -44,7 +44,7 @@ _LOOK = """
 import json
 from kernels import entry_points as e
 before = e.is_cached("simulate")
-path = e.live_cache_path("simulate")
+path = e.cache_path("simulate")
 if not before:
     e.compile_kernel("simulate")
 print(json.dumps({"before": before, "after": e.is_cached("simulate"), "path": path,

@@ -58,7 +58,7 @@ def test_worker_processes_on_one_machine_compile_a_cold_kernel_once(
 
     with (
         LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0"
         ) as cluster,
         Client(cluster) as client,
     ):
@@ -100,7 +100,7 @@ _HOLD = """
 import fcntl, os, time
 from kernels import entry_points
 from pipeline.compute.warmup import LOCK_NAME
-path = os.path.join(entry_points.live_cache_path("simulate"), LOCK_NAME)
+path = os.path.join(entry_points.cache_path("simulate"), LOCK_NAME)
 os.makedirs(os.path.dirname(path), exist_ok=True)
 handle = open(path, "a")
 fcntl.flock(handle, fcntl.LOCK_EX)

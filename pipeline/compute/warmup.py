@@ -71,7 +71,7 @@ def announcement(kernels: Sequence[str]) -> str:
     seconds = sum(COMPILE_SECONDS.get(name, 10.0) for name in kernels)
     return (
         f"compiling the {what} {noun} for this CPU ({entry_points.cpu_name()}): once per "
-        f"machine and CPU, cached in {entry_points.live_cache_path(kernels[0])}; about "
+        f"machine and CPU, cached in {entry_points.cache_path(kernels[0])}; about "
         f"{_rough(seconds)}"
     )
 
@@ -97,7 +97,7 @@ def warm_up(
 
     if lock_wait_s is None:
         lock_wait_s = max(300.0, 10 * sum(COMPILE_SECONDS.get(name, 10.0) for name in cold))
-    path = os.path.join(entry_points.live_cache_path(cold[0]), LOCK_NAME)
+    path = os.path.join(entry_points.cache_path(cold[0]), LOCK_NAME)
     with _machine_lock(path, lock_wait_s):
         cold = cold_kernels(cold)  # another process may have compiled them while we waited
         if cold:
