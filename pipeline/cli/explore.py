@@ -10,19 +10,19 @@ import typer
 
 from pipeline.cli.options import CommandError, StoreArg, store_option
 from pipeline.cli.progress import terminal
-from pipeline.cli.stores import reads_store
+from pipeline.cli.stores import whether_a_store
 from pipeline.errors import Interrupted
 
 if TYPE_CHECKING:
     from distributed import Client
 
+    from pipeline.explorer.sweep import Sweep
     from pipeline.pictures import Window
     from pipeline.store import StoreLocation
 
 __all__ = ["COMMANDS", "explore"]
 
 
-@reads_store
 def explore(
     store: StoreArg,
     port: Annotated[int, typer.Option(help="Port on 127.0.0.1 (0: any free one).")] = 5006,
@@ -53,12 +53,22 @@ def explore(
     cache_limit: Annotated[
         str, typer.Option(help="Size limit of the live-detail cache beside the map (e.g. 500M).")
     ] = "1G",
+    map_values: Annotated[
+        str | None,
+        typer.Option(
+            "--map",
+            help="Of a sweep, open at this map: mass2=2 (or mass2=2,length2=0.5; default: the "
+            "first value of each).",
+        ),
+    ] = None,
 ) -> None:
     """Pan and zoom the map in a browser, hover for a cell's values, click for its pendulum.
 
     Serves a Bokeh app on 127.0.0.1 until Ctrl-C or SIGTERM; it needs nothing from the network.
     Views finer than the stored cells are computed live on a dask cluster and cached beside
     the map (STORE.live.zarr), least recently used tiles dropped past --cache-limit.
+    A sweep's store shows one map at a time, a slider per swept parameter, all maps on one
+    colour scale; its stored maps alone (no live detail).
     """
 
     if not 0 <= port <= 65535:
@@ -72,31 +82,42 @@ def explore(
     if workers is not None and scheduler is not None:
         raise CommandError("give one of --workers and --scheduler, not both")
     limit = _bytes(cache_limit)
-    location = store_option(str(store), "STORE")
-    start = _named_window(location, window)
+    whether_a_store(store)
+    from pipeline.explorer.sweep import open_sweep
+    from pipeline.store import damaged_reads
 
     def started(url: str) -> None:
         terminal().print(f"explorer at {url}  (Ctrl-C stops it)")
 
-    try:
-        with _live_client(compute, workers, scheduler) as client:
-            from pipeline.explorer import serve_explorer
+    location = store_option(str(store), "STORE")
+    with damaged_reads(str(store)):
+        sweep = open_sweep(location)
+        index = _map_index(store, sweep, map_values)
+        start = _named_window(location, sweep, window)
+        if sweep is not None and compute:
+            # Live tiles are computed with one job's physics; a sweep's maps each have their own.
+            terminal().print(f"{store} holds {sweep.summary}: the stored maps, no live detail")
+            compute = False
+        try:
+            with _live_client(compute, workers, scheduler) as client:
+                from pipeline.explorer import serve_explorer
 
-            serve_explorer(
-                location,
-                port=port,
-                open_browser=browser,
-                refresh_s=refresh,
-                started=started,
-                size=size,
-                client=client,
-                start=start,
-                cache_limit=limit,
-            )
-    except Interrupted as exc:
-        # SIGTERM or Ctrl-C is how a server is stopped: no error line, the usual 128 + signal
-        # (tests/test_explorer_cli.py::test_sigterm_stops_the_explorer_quietly).
-        raise typer.Exit(128 + exc.signal_number) from None
+                serve_explorer(
+                    location,
+                    port=port,
+                    open_browser=browser,
+                    refresh_s=refresh,
+                    started=started,
+                    size=size,
+                    client=client,
+                    start=start,
+                    cache_limit=limit,
+                    index=index,
+                )
+        except Interrupted as exc:
+            # SIGTERM or Ctrl-C is how a server is stopped: no error line, the usual 128 + signal
+            # (tests/test_explorer_cli.py::test_sigterm_stops_the_explorer_quietly).
+            raise typer.Exit(128 + exc.signal_number) from None
 
 
 _UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
@@ -118,12 +139,28 @@ def _bytes(text: str) -> int:
     return int(value)
 
 
-def _named_window(location: StoreLocation, name: str | None) -> Window | None:
+def _map_index(store: str, sweep: Sweep | None, text: str | None) -> tuple[int, ...]:
+    """The map --map names along the sweep's dimensions (() for a store of one map)."""
+    if text is None:
+        return ()
+    if sweep is None:
+        raise CommandError(f"--map: {store} holds one map, not a sweep")
+    from pipeline.explorer.sweep import parse_choice, pick_map
+
+    try:
+        return pick_map(sweep.axes, parse_choice(text))
+    except ValueError as exc:
+        raise CommandError(f"--map: {exc}") from None
+
+
+def _named_window(store: StoreLocation, sweep: Sweep | None, name: str | None) -> Window | None:
     if name is None:
         return None
     from pipeline.pictures import open_map, read_map_info
 
-    zooms = read_map_info(open_map(location)).zooms
+    # A sweep's maps share their grid and the job's zooms: the first map's are all of theirs.
+    info = read_map_info(open_map(store)) if sweep is None else sweep.map_at(sweep.first)[1]
+    zooms = info.zooms
     if name not in zooms:
         known = ", ".join(sorted(zooms)) or "none"
         raise CommandError(f"--window: the job names no zoom window {name!r} (it has: {known})")

@@ -105,8 +105,9 @@ def _holds_sweep(store: Location | str) -> bool:
 def _sweep_instead(command: str, store: Location | str, options: dict[str, Any]) -> None:
     if command != "render" or options.get("metric", "flip_time") != "flip_time":
         raise CommandError(
-            f"{store} holds a sweep of maps: `dpfractal render` draws them (flip times) and "
-            f"`dpfractal sweep-summary` measures them; {command} takes one map"
+            f"{store} holds a sweep of maps: `dpfractal render` draws them (flip times), "
+            f"`dpfractal explore` shows them one by one and `dpfractal sweep-summary` measures "
+            f"them; {command} takes one map"
         )
     # Options that pick a part of one map: a sweep renders every map whole.
     for name in ("zoom", "theta1", "theta2", "t_max", "certainty", "island"):

@@ -7,6 +7,8 @@ the visible window afresh (MapView.picture) and replaces it. Range events are de
 computed on the cluster are painted over it as they land. The page's URL carries its window,
 layer and scale (`?theta1=a,b&theta2=c,d&layer=...&scale=...`), kept current by the browser.
 Hovering reads the cell under the pointer from the store; a click opens the pendulum panel.
+Over a sweep, a slider per swept parameter picks the map shown (SweepSliders), in the same
+window and on the colour scale the sweep's maps share; the stored maps alone, no live detail.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from pipeline.explorer.link import URL_SYNC, read_link
 from pipeline.explorer.live import LiveTiles
 from pipeline.explorer.overlay import DetailOverlay
 from pipeline.explorer.panel import PendulumPanel
+from pipeline.explorer.sweep_sliders import SweepSliders
 from pipeline.explorer.view import Cell, MapView
 from pipeline.pictures import SCHEMES, ColourScale, Window, write_legend
 from pipeline.store import StoreLocation
@@ -65,9 +68,15 @@ class Explorer:
         size: int = MAP_PX,
         live: LiveTiles | None = None,
         start: Window | None = None,
+        index: tuple[int, ...] = (),
     ) -> None:
         self.doc = doc
-        self.view = MapView(location)
+        self.view = MapView(location, index)
+        sweep = self.view.sweep
+        self.sliders = None if sweep is None else SweepSliders(doc, self.view, self._pick_map)
+        if sweep is not None and live is not None:  # its tiles would be one map's
+            log.warning("live detail is off over a sweep: the stored maps alone")
+            live = None
         info = self.view.info
         extent = info.extent
         link = read_link(doc)
@@ -127,34 +136,27 @@ class Explorer:
             zooms.append(button)
         self.panel = PendulumPanel(doc, info)
         shown = _shown_location(location, info.job.store)
+        family = "" if sweep is None else f", {sweep.summary}"
         title = Div(
-            text=f"<b>{shown}</b>: {info.shape[1]} × {info.shape[0]} cells, "
+            text=f"<b>{shown}</b>: {info.shape[1]} × {info.shape[0]} cells{family}, "
             f"t_max = {info.t_max:g} s, {info.pendulum} pendulum's flip",
             height=24,  # whole pixels above the map, so screen pixels are the picture's own
         )
-        controls = column(self.layer, self.scheme, self.island, *zooms, self.readout, self.state)
+        slid = [] if self.sliders is None else self.sliders.widgets
+        controls = column(*slid, self.layer, self.scheme, self.island, *zooms)
+        controls.children += [self.readout, self.state]
         doc.add_root(column(title, row(self.plot, controls), self.key, self.panel.layout))
         doc.title = "dpfractal explorer"
-        for rng in (self.plot.x_range, self.plot.y_range):
-            rng.on_change("start", self._ranges_moved)
-            rng.on_change("end", self._ranges_moved)
+        x, y = self.plot.x_range, self.plot.y_range
         sync = CustomJS(
-            args={
-                "x": self.plot.x_range,
-                "y": self.plot.y_range,
-                "layer": self.layer,
-                "scale": self.scheme,
-            },
-            code=URL_SYNC,
+            args={"x": x, "y": y, "layer": self.layer, "scale": self.scheme}, code=URL_SYNC
         )
-        for model, attrs in (
-            (self.plot.x_range, ("start", "end")),
-            (self.plot.y_range, ("start", "end")),
-            (self.layer, ("value",)),
-            (self.scheme, ("value",)),
-        ):
-            for attr in attrs:
-                model.js_on_change(attr, sync)
+        for rng in (x, y):
+            for attr in ("start", "end"):
+                rng.on_change(attr, self._ranges_moved)
+                rng.js_on_change(attr, sync)
+        self.layer.js_on_change("value", sync)
+        self.scheme.js_on_change("value", sync)
         self.overlay = (
             None
             if live is None
@@ -172,6 +174,7 @@ class Explorer:
         self._drawing = False
         self._draws = 0
         self._base_text = ""
+        self._pointer: tuple[float, float] | None = None  # the last hover (rad)
         self._draw_key()
         self._draw()
         doc.add_periodic_callback(self._refresh, max(100, round(refresh_s * 1000)))
@@ -196,7 +199,15 @@ class Explorer:
         self._draw()
 
     def _scale(self) -> ColourScale:
-        return self.view.info.colour_scale(self.scheme.value)
+        return self.view.colour_scale(self.scheme.value)  # type: ignore[arg-type]
+
+    def _pick_map(self, index: tuple[int, ...]) -> None:
+        """Show the sweep's map at `index` in the same window; hover and panel follow it."""
+        self.view.select(index)  # the key stays: the scale and the layers' spans are shared
+        self._draw()
+        if self._pointer is not None:
+            self._describe(*self._pointer)
+        self.panel.use(self.view.info, self._cell)
 
     def _draw(self) -> None:
         self._drawing = False
@@ -222,8 +233,9 @@ class Explorer:
         (a, b), (c, d) = window.theta1, window.theta2
         pending = self.view.pending_fraction()
         self._draws += 1
+        shown = "" if self.view.sweep is None else f"{self.view.sweep.label(self.view.index)}: "
         self._base_text = (
-            f"view {b - a:.4g} × {d - c:.4g} rad from level {level} "
+            f"{shown}view {b - a:.4g} × {d - c:.4g} rad from level {level} "
             f"in {time.perf_counter() - start:.2f} s (picture {self._draws})"
             + (f"; {pending:.0%} of the map not computed yet" if pending > 0 else "")
         )
@@ -267,21 +279,12 @@ class Explorer:
         return live or self.view.cell(theta1, theta2)
 
     def _hover(self, event: MouseMove) -> None:
-        cell = self._cell(event.x, event.y)
-        if cell is None:
-            self.readout.text = "off the map"
-            return
-        unit = self.view.info.time_unit
-        flip = (
-            f"{cell.flip_time:.6g} s ({cell.flip_time / unit:.4g} √(l/g))"
-            if np.isfinite(cell.flip_time)
-            else {True: "none by t_max", False: "not computed"}[bool(np.isinf(cell.flip_time))]
-        )
-        extra = "".join(f"<br>{name} = {value:.6g}" for name, value in cell.layers.items())
-        self.readout.text = (
-            f"θ1 = {cell.theta1:.6f} rad<br>θ2 = {cell.theta2:.6f} rad<br>"
-            f"flip time = {flip}<br>status = {cell.status_name}{extra}"
-        )
+        self._pointer = (event.x, event.y)
+        self._describe(event.x, event.y)
+
+    def _describe(self, theta1: float, theta2: float) -> None:
+        cell = self._cell(theta1, theta2)
+        self.readout.text = "off the map" if cell is None else cell.describe(self.view.info)
 
     def _click(self, event: Tap) -> None:
         cell = self._cell(event.x, event.y)

@@ -8,6 +8,7 @@ traces and turns the arms red from then on.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from bokeh.document import Document
 from bokeh.layouts import column, row
@@ -29,8 +30,7 @@ class PendulumPanel:
     def __init__(self, doc: Document, info: MapInfo) -> None:
         self.doc = doc
         self.info = info
-        reach = info.physics.length + (info.physics.length2 or info.physics.length)
-        span = 1.1 * reach
+        span = _reach(info)
         self.arms = figure(
             name="arms",
             width=320,
@@ -65,11 +65,24 @@ class PendulumPanel:
         self.caption = Div(name="pendulum-caption", width=840)
         self.layout = column(self.caption, row(self.arms, self.traces), visible=False)
         self.swing: Swing | None = None
+        self.cell: Cell | None = None
         self.frame = 0
         self._callback = None
 
+    def use(self, info: MapInfo, find: Callable[[float, float], Cell | None]) -> None:
+        """Take another map's physics (a sweep's); an open panel plays its start there anew,
+        the cell `find(θ1, θ2)` reads at the same place."""
+        self.info = info
+        span = _reach(info)
+        self.arms.x_range.update(start=-span, end=span)
+        self.arms.y_range.update(start=-span, end=span)
+        cell = None if self.cell is None else find(self.cell.theta1, self.cell.theta2)
+        if self.layout.visible and cell is not None:
+            self.open(cell)
+
     def open(self, cell: Cell) -> None:
         """Simulate the cell's start and play it, replacing whatever played before."""
+        self.cell = cell
         self.swing = swing(
             cell.theta1, cell.theta2, cell.flip_time, self.info.physics, self.info.t_max
         )
@@ -104,3 +117,8 @@ class PendulumPanel:
         )
         self.now_mark.location = float(self.swing.times[k])
         self.frame = k + 1
+
+
+def _reach(info: MapInfo) -> float:
+    """Half the arms' plot (m): a little more than both arms end to end."""
+    return 1.1 * (info.physics.length + (info.physics.length2 or info.physics.length))

@@ -49,13 +49,15 @@ def serve_explorer(
     client: Client | None = None,
     start: Window | None = None,
     cache_limit: int = CACHE_LIMIT,
+    index: tuple[int, ...] = (),
 ) -> None:
     """Serve the explorer over a store until interrupted; `started(url)` hears when it is up.
 
     Port 0 picks a free one. The store is opened once first, so a path that is no store fails
     here (StoreError) rather than in the browser. With a dask `client`, views finer than the
     map (or past it) get live detail computed there, shared by every page and cached beside
-    the map (up to `cache_limit` bytes); `start` is the window a page without a link opens at.
+    the map (up to `cache_limit` bytes); `start` is the window a page without a link opens at,
+    and over a sweep `index` the map (pipeline.explorer.sweep).
     """
     info = MapView(location).info
     live = None
@@ -69,7 +71,7 @@ def serve_explorer(
     port = port or _free_port(host)
 
     def make_document(doc: Document) -> None:
-        Explorer(doc, location, refresh_s, size, live=live, start=start)
+        Explorer(doc, location, refresh_s, size, live=live, start=start, index=index)
 
     server = Server(
         {"/": Application(FunctionHandler(functools.partial(make_document)))},

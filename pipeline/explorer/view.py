@@ -6,6 +6,7 @@ same `render_frame` and colour scales as `dpfractal render`. A window larger tha
 IN_MEMORY_CELLS stays dask-backed and datashader resamples it chunk by chunk, so no view of a
 large map loads the whole array. Other per-cell arrays of the store are layers, found by their
 dimensions, not by name, so arrays that later metrics add show up without a change here.
+A sweep's store is viewed one map at a time (`select`), each its own slice of the store.
 """
 
 from __future__ import annotations
@@ -21,11 +22,13 @@ import numpy.typing as npt
 import xarray as xr
 import zarr
 
+from pipeline.explorer.sweep import Sweep, open_sweep
 from pipeline.pictures import ColourScale, Frame, MapInfo, Window, open_levels, read_map_info
-from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA, shade_times
+from pipeline.pictures.colours import NO_FLIP_RGBA, PENDING_RGBA, Scheme, shade_times
 from pipeline.pictures.geometry import WindowError, overlapping_cells
 from pipeline.pictures.raster import frame_canvas, render_frame
-from pipeline.store import StoreLocation, last_advanced, open_store
+from pipeline.store import StoreLocation, done_tiles, last_advanced, open_store
+from pipeline.tiling import plan_tiles
 
 __all__ = ["IN_MEMORY_CELLS", "STATUS_NAMES", "Cell", "Layer", "MapView", "find_layers"]
 
@@ -48,11 +51,15 @@ class Layer:
     span: tuple[float, float] | None = None  # finite (min, max) for a layer other than flip_time
 
 
-def find_layers(root: xr.Dataset) -> list[Layer]:
-    """Every (theta2, theta1) array of a store but status, flip_time first; spans read lazily."""
+def find_layers(root: xr.Dataset, lead: tuple[str, ...] = ()) -> list[Layer]:
+    """Every (theta2, theta1) array of a store but status, flip_time first; spans read lazily.
+
+    A sweep's arrays are (*lead, theta2, theta1): each layer's span is then the whole sweep's.
+    """
     layers = [Layer("flip_time", "s")]
+    dims = (*lead, "theta2", "theta1")
     for name, array in root.data_vars.items():
-        if name in _NOT_LAYERS or name == "flip_time" or array.dims != ("theta2", "theta1"):
+        if name in _NOT_LAYERS or name == "flip_time" or array.dims != dims:
             continue
         if not np.issubdtype(array.dtype, np.number):
             continue
@@ -80,24 +87,58 @@ class Cell:
     def status_name(self) -> str:
         return STATUS_NAMES.get(self.status, f"status {self.status}")
 
+    def describe(self, info: MapInfo) -> str:
+        """The hover readout (HTML): where, the flip time in s and in the map's √(l/g), layers."""
+        if np.isfinite(self.flip_time):
+            flip = f"{self.flip_time:.6g} s ({self.flip_time / info.time_unit:.4g} √(l/g))"
+        else:
+            flip = "none by t_max" if np.isinf(self.flip_time) else "not computed"
+        extra = "".join(f"<br>{name} = {value:.6g}" for name, value in self.layers.items())
+        return (
+            f"θ1 = {self.theta1:.6f} rad<br>θ2 = {self.theta2:.6f} rad<br>"
+            f"flip time = {flip}<br>status = {self.status_name}{extra}"
+        )
+
 
 class MapView:
-    """A store as the explorer sees it; `reload()` after the map has changed."""
+    """A store as the explorer sees it; `reload()` after the map has changed.
 
-    def __init__(self, location: StoreLocation) -> None:
+    Over a sweep, the map at `index` along its leading dimensions (the first map by default).
+    """
+
+    def __init__(self, location: StoreLocation, index: tuple[int, ...] = ()) -> None:
         self.location = location
+        self.index = index
         self.reload()
 
     def reload(self) -> None:
         """Open the store again: its levels, job, layers and when it last gained a tile."""
         self.advanced: datetime | None = last_advanced(self.location)
-        self.levels = open_levels(self.location)
-        self.root = self.levels[0]
-        self.info: MapInfo = read_map_info(self.root)
-        self.layers = find_layers(self.root)
+        self.sweep: Sweep | None = open_sweep(self.location)
         self._arrays = zarr.open_group(
             open_store(self.location).zarr_root(read_only=True), mode="r"
         )
+        if self.sweep is None:
+            self.levels = open_levels(self.location)
+            self.root = self.levels[0]
+            self.info: MapInfo = read_map_info(self.root)
+            self.layers = find_layers(self.root)
+            return
+        self.layers = find_layers(self.sweep.dataset, self.sweep.dims)
+        self.select(self.index or self.sweep.first)
+
+    def select(self, index: tuple[int, ...]) -> None:
+        """Show the sweep's map at `index` (a pyramid is one map's: a sweep's has none)."""
+        assert self.sweep is not None
+        self.root, self.info = self.sweep.map_at(index)
+        self.levels = [self.root]
+        self.index = index
+
+    def colour_scale(self, scheme: Scheme) -> ColourScale:
+        """The map's colour scale; over a sweep, the one its maps share."""
+        if self.sweep is not None:
+            return self.sweep.colour_scale(scheme)
+        return self.info.colour_scale(scheme)
 
     def changed(self) -> bool:
         """Whether the store gained tiles since it was opened (a run is writing it)."""
@@ -108,6 +149,9 @@ class MapView:
 
     def pending_fraction(self) -> float:
         """Fraction of the map's tiles not computed yet, from the status chunks present."""
+        if self.sweep is not None:
+            plan = plan_tiles(self.info.job.grid)
+            return 1.0 - len(done_tiles(self.location, plan, self.index)) / len(plan)
         status = self._arrays["status"]
         shape = zip(status.shape, status.chunks, strict=True)
         chunks = math.prod(math.ceil(n / c) for n, c in shape)
@@ -175,7 +219,9 @@ class MapView:
         if inside_c.any() and inside_r.any():
             c0, c1 = cols_at[inside_c].min(), cols_at[inside_c].max() + 1
             r0, r1 = rows_at[inside_r].min(), rows_at[inside_r].max() + 1
-            block = shade_times(self._arrays["flip_time"][r0:r1, c0:c1], scale)
+            block = shade_times(
+                self._arrays["flip_time"][(*self.index, slice(r0, r1), slice(c0, c1))], scale
+            )
             picked = block[np.ix_(rows_at[inside_r] - r0, cols_at[inside_c] - c0)]
             rgba[np.ix_(np.flatnonzero(inside_r), np.flatnonzero(inside_c))] = picked
         return rgba
@@ -191,16 +237,15 @@ class MapView:
                 return None
             index.append(i)
         row, col = index
-        others = {
-            layer.name: float(self._arrays[layer.name][row, col]) for layer in self.layers[1:]
-        }
+        at = (*self.index, row, col)
+        others = {layer.name: float(self._arrays[layer.name][at]) for layer in self.layers[1:]}
         return Cell(
             row=row,
             col=col,
             theta1=float(self.root["theta1"].values[col]),
             theta2=float(self.root["theta2"].values[row]),
-            flip_time=float(self._arrays["flip_time"][row, col]),
-            status=int(self._arrays["status"][row, col]),
+            flip_time=float(self._arrays["flip_time"][at]),
+            status=int(self._arrays["status"][at]),
             layers=others,
         )
 
