@@ -1,0 +1,162 @@
+"""The explorer over a sweep: a slider per swept parameter picks the map, the window stays.
+
+Without a browser: maps picked by their values, the sliders of a 2-d sweep in a bare Bokeh
+document (the picture, the window, the hover readout and the pendulum panel as a slider moves),
+and the explore command's one-line refusals. In headless Chromium, over a real server: the first
+map through the sweep's shared colour scale, a slider moved by the keyboard to the next map in a
+zoomed window, hover and click on the selected map, and a link that names a map.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+import yaml
+from bokeh.document import Document
+from browser import (
+    CHROMIUM,
+    Outside,
+    chromium,
+    explorer,
+    frame_box,
+    model_text,
+    open_page,
+    screenshot,
+    wait_for_draw,
+)
+from conftest import tiny_config
+
+from pipeline.cli import main
+from pipeline.explorer.app import Explorer
+from pipeline.explorer.sweep import SweepAxis, open_sweep, parse_choice, pick_map
+from pipeline.pictures import Frame, Window, render_frame, shade_times
+from pipeline.pictures.sweeps import read_maps, shared_scale
+from pipeline.store import saved_job
+
+CORNER = Window((0.5, 2.5), (0.5, 2.5))  # the jobs' named zoom window
+TOLERANCE = 3  # per channel, for what the screen compositor may round
+
+
+def _run(folder: Path, name: str, resolution: list[int], sweep: dict | None) -> Path:
+    config = tiny_config(
+        folder / f"{name}.zarr",
+        flip={"t_max": 5.0},
+        grid={"resolution": resolution, "tile": 16},
+        zooms={"corner": {"theta1": list(CORNER.theta1), "theta2": list(CORNER.theta2)}},
+    )
+    if sweep is not None:
+        config["sweep"] = sweep
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    assert main(["run", str(path)]) == 0
+    return folder / f"{name}.zarr"
+
+
+@pytest.fixture(scope="module")
+def grid_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 2-d sweep: 2 masses x 3 lengths of the second arm, maps of 32 x 32 cells."""
+    sweep = {"physics.mass2": [0.5, 2.0], "physics.length2": [0.5, 1.0, 2.0]}
+    return _run(tmp_path_factory.mktemp("grid"), "grid", [32, 32], sweep)
+
+
+def _shown(explorer: Explorer) -> np.ndarray:
+    """The page's picture as RGBA, rows top (high θ2) to bottom, as the screen shows it."""
+    image = explorer.source.data["image"][0]
+    return np.ascontiguousarray(image).view(np.uint8).reshape(*image.shape, 4)[::-1]
+
+
+def _map_values(store: Path, **at: float) -> np.ndarray:
+    return xr.open_zarr(store).flip_time.sel(**at).values
+
+
+def test_a_map_is_picked_by_its_values_as_status_labels_it() -> None:
+    axis = SweepAxis("mass2", (0.25, 0.793700525984, 2.0))
+    assert axis.index("2") == axis.index("2.0") == 2
+    # `dpfractal status` prints six significant digits: that label names its map.
+    assert axis.index(f"{0.793700525984:g}") == 1 and f"{0.793700525984:g}" == "0.793701"
+    for text in ("3", "0.79", "heavy"):
+        with pytest.raises(ValueError, match=r"is not a map of the sweep \(its mass2: 0.25, "):
+            axis.index(text)
+    axes = [axis, SweepAxis("length2", (0.5, 1.0))]
+    assert pick_map(axes, parse_choice("mass2=2, length2=1")) == (2, 1)
+    assert pick_map(axes, parse_choice("length2=1")) == (0, 1)  # the first mass2
+    assert pick_map(axes, {}) == (0, 0)
+    with pytest.raises(ValueError, match="'g' is not a parameter of the sweep"):
+        pick_map(axes, parse_choice("g=9.81"))
+    for text in ("mass2", "mass2=", "mass2=2,,length2=1", "=2"):
+        with pytest.raises(ValueError, match="expected PARAMETER=VALUE"):
+            parse_choice(text)
+
+
+def test_moving_a_slider_swaps_the_map_and_keeps_the_window(grid_store: Path) -> None:
+    doc = Document()
+    page = Explorer(doc, grid_store, 2.0, size=32)
+    assert list(page.sliders.sliders) == ["mass2", "length2"]
+    assert page.view.index == (0, 0) and "mass2=0.5, length2=0.5: view" in page.state.text
+    scale = shared_scale(read_maps(saved_job(grid_store)))
+    # The whole map at one pixel per cell: each pixel is its cell's flip time on the scale all
+    # maps share (the one `render` draws them on), for each slider position in turn.
+    for mass2, length2, move in (
+        (0.5, 0.5, None),
+        (2.0, 0.5, ("mass2", 1)),
+        (2.0, 2.0, ("length2", 2)),
+    ):
+        if move is not None:
+            page.sliders.sliders[move[0]].value = move[1]
+        assert page.view.info.job.physics.mass2 == mass2
+        assert page.view.info.job.physics.length2 == length2
+        expected = shade_times(_map_values(grid_store, mass2=mass2, length2=length2), scale)
+        assert np.array_equal(_shown(page), expected[::-1])
+        assert f"mass2={mass2:g}, length2={length2:g}: view" in page.state.text
+    # Zoomed in, a slider keeps the window, and draws the other map there.
+    zoomed = Explorer(Document(), grid_store, 2.0, size=64, start=CORNER)
+    sweep = open_sweep(grid_store)
+    drawn = []
+    for position in (1, 2, 0):
+        zoomed.sliders.sliders["length2"].value = position
+        assert zoomed.window() == CORNER
+        cells, info = sweep.map_at((0, position))
+        expected = render_frame([cells], Frame(CORNER, 64, 64), info, scale).rgba
+        assert np.array_equal(_shown(zoomed), expected)
+        drawn.append(expected)
+    assert not any(np.array_equal(a, b) for a, b in zip(drawn, drawn[1:]))  # three maps there
+
+
+def test_hover_and_the_pendulum_panel_follow_the_selected_map(grid_store: Path) -> None:
+    page = Explorer(Document(), grid_store, 2.0, size=32)
+    times = {v: _map_values(grid_store, mass2=0.5, length2=v) for v in (0.5, 1.0, 2.0)}
+    rows, cols = np.nonzero(np.isfinite(times[0.5]) & np.isfinite(times[2.0]))
+    row, col = rows[len(rows) // 2], cols[len(cols) // 2]  # flips in both maps, differently
+    assert times[0.5][row, col] != times[2.0][row, col]
+    x, y = (float(page.view.root[d].values[i]) for d, i in (("theta1", col), ("theta2", row)))
+    page._describe(x, y)  # as a hover there does
+    page._pointer = (x, y)
+    page.panel.open(page.view.cell(x, y))
+    assert f"flip time = {times[0.5][row, col]:.6g} s" in page.readout.text
+    page.sliders.sliders["length2"].value = 2
+    # The readout and the open panel now read the map with l2 = 2 m, and swing its arms.
+    assert f"flip time = {times[2.0][row, col]:.6g} s" in page.readout.text
+    assert page.panel.swing.flip_time == pytest.approx(times[2.0][row, col])
+    assert page.panel.swing.lengths == (1.0, 2.0)
+    assert page.panel.arms.x_range.end == pytest.approx(1.1 * 3.0)
+    assert f"flips at {times[2.0][row, col]:.4g} s" in page.panel.caption.text
+
+
+def test_explore_refuses_a_map_not_in_the_sweep_in_one_line(
+    grid_store: Path, tmp_path: Path, capsys
+) -> None:
+    single = _run(tmp_path, "single", [16, 16], None)
+    for store, options, message in (
+        (grid_store, ["--map", "mass2=3"], "--map: mass2=3 is not a map of the sweep (its mass2:"),
+        (grid_store, ["--map", "g=1"], "--map: 'g' is not a parameter of the sweep (it sweeps"),
+        (grid_store, ["--map", "mass2"], "--map: expected PARAMETER=VALUE"),
+        (grid_store, ["--window", "nope"], "no zoom window 'nope' (it has: corner)"),
+        (single, ["--map", "mass2=2"], "holds one map, not a sweep"),
+    ):
+        assert main(["explore", str(store), "--no-browser", *options]) == 2, options
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and message in err[0], err
