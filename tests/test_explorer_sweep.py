@@ -41,7 +41,9 @@ CORNER = Window((0.5, 2.5), (0.5, 2.5))  # the jobs' named zoom window
 TOLERANCE = 3  # per channel, for what the screen compositor may round
 
 
-def _run(folder: Path, name: str, resolution: list[int], sweep: dict | None) -> Path:
+def _run(
+    folder: Path, name: str, resolution: list[int], sweep: dict | None, metrics: list | None = None
+) -> Path:
     config = tiny_config(
         folder / f"{name}.zarr",
         flip={"t_max": 5.0},
@@ -50,6 +52,8 @@ def _run(folder: Path, name: str, resolution: list[int], sweep: dict | None) -> 
     )
     if sweep is not None:
         config["sweep"] = sweep
+    if metrics is not None:
+        config["metrics"] = metrics
     path = folder / f"{name}.yaml"
     path.write_text(yaml.safe_dump(config, sort_keys=False))
     assert main(["run", str(path)]) == 0
@@ -325,3 +329,19 @@ def test_a_link_opens_the_map_and_window_it_names(session, strip_store: Path) ->
         assert np.mean(_close(shown, expected)) > 0.97
     other.close()
     assert outside.urls == []
+
+
+def test_a_sweeps_other_layers_are_drawn_on_one_span_across_its_maps(tmp_path: Path) -> None:
+    store = _run(tmp_path, "chaos", [16, 16], {"physics.mass2": [0.5, 2.0]}, ["flip_time", "megno"])
+    page = Explorer(Document(), store, 2.0, size=16)
+    megno = xr.open_zarr(store).megno.values
+    finite = megno[np.isfinite(megno)]
+    # One span for both maps (each map's own would differ): a colour is one MEGNO in both.
+    (layer,) = [layer for layer in page.view.layers if layer.name == "megno"]
+    assert layer.span == pytest.approx((finite.min(), finite.max()))
+    own = [m[np.isfinite(m)] for m in megno]
+    assert (own[0].min(), own[0].max()) != (own[1].min(), own[1].max())
+    page.layer.value = "megno"
+    first = _shown(page).copy()
+    page.sliders.sliders["mass2"].value = 1
+    assert page.view.layer("megno").span == layer.span and not np.array_equal(first, _shown(page))
