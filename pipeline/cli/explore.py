@@ -40,7 +40,8 @@ def explore(
         bool,
         typer.Option(
             "--compute/--no-compute",
-            help="Compute detail finer than the map (or past it) live on a dask cluster.",
+            help="Compute detail finer than the map (or past it) live on a dask cluster "
+            "(never over a sweep: its stored maps alone).",
         ),
     ] = True,
     workers: Annotated[

@@ -119,6 +119,7 @@ class MapView:
             open_store(self.location).zarr_root(read_only=True), mode="r"
         )
         if self.sweep is None:
+            self.index = ()
             self.levels = open_levels(self.location)
             self.root = self.levels[0]
             self.info: MapInfo = read_map_info(self.root)
