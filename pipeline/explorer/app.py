@@ -143,8 +143,9 @@ class Explorer:
             height=24,  # whole pixels above the map, so screen pixels are the picture's own
         )
         slid = [] if self.sliders is None else self.sliders.widgets
-        controls = column(*slid, self.layer, self.scheme, self.island, *zooms)
-        controls.children += [self.readout, self.state]
+        controls = column(
+            *slid, self.layer, self.scheme, self.island, *zooms, self.readout, self.state
+        )
         doc.add_root(column(title, row(self.plot, controls), self.key, self.panel.layout))
         doc.title = "dpfractal explorer"
         x, y = self.plot.x_range, self.plot.y_range
