@@ -96,6 +96,37 @@ def test_a_cold_first_run_with_two_workers_compiles_once_and_says_so_once(
     assert "compiling" not in warm and "data saved to" not in warm, warm
 
 
+_REGISTER = """
+import importlib, json, sys
+from pipeline.compute.warmup import WITHOUT, register_numba
+before = [importlib.import_module(name) for name in sys.argv[1:]]
+register_numba()
+unloaded = [name for name in WITHOUT if name not in sys.modules]
+kept = all(sys.modules[module.__name__] is module for module in before)
+for name in WITHOUT:
+    importlib.import_module(name)  # importable again afterwards
+print(json.dumps({"registered": "numba.np.arraymath" in sys.modules, "unloaded": unloaded,
+                  "kept": kept}))
+"""
+
+
+@pytest.mark.parametrize("imported_before", [[], ["scipy.linalg"]])
+def test_numba_registers_its_library_without_the_optional_libraries_the_kernels_never_use(
+    imported_before: list[str],
+) -> None:
+    # Two thirds of numba's registration time is scipy's linear algebra and cffi; they stay
+    # importable afterwards, and one imported before is left as it was.
+    done = subprocess.run(
+        [sys.executable, "-c", _REGISTER, *imported_before],
+        cwd=ROOT, capture_output=True, text=True, timeout=300, check=True,
+    )  # fmt: skip
+    probe = yaml.safe_load(done.stdout)
+    assert probe["registered"] and probe["kept"], probe
+    assert probe["unloaded"] == [
+        name for name in ("scipy.linalg", "cffi") if name not in imported_before
+    ]
+
+
 _HOLD = """
 import fcntl, os, time
 from kernels import entry_points

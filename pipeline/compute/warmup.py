@@ -10,6 +10,10 @@ The driver calls it before a local cluster's workers start (pipeline/cli/jobs.py
 task calls it too (pipeline/compute/tasks.py), which is a look into the cache's index once per
 process when warm, and makes workers on other hosts compile once per host, under the same lock.
 numba is imported only here, inside the functions, so importing this module stays light.
+
+Before anything compiles or loads, `warm_up` has numba register its library in this process
+(`register_numba`), which its first compile or cache load would do anyway, without the two
+optional libraries numba imports then for features no kernel uses.
 """
 
 from __future__ import annotations
@@ -17,12 +21,22 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 
 from pipeline.config import Job
 
-__all__ = ["COMPILE_SECONDS", "LOCK_NAME", "announcement", "cold_kernels", "job_kernels", "warm_up"]
+__all__ = [
+    "COMPILE_SECONDS",
+    "LOCK_NAME",
+    "announcement",
+    "cold_kernels",
+    "job_kernels",
+    "register_numba",
+    "warm_up",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -33,6 +47,13 @@ _LOCK_POLL_S = 0.1
 # 2-core AMD EPYC, docs/explanation/kernel-performance.md): only for the announcement's
 # "about"; machines differ by 3x.
 COMPILE_SECONDS = {"flip_times": 20.0, "chaos_indicators": 8.0, "simulate": 2.0}
+
+# What numba's library registration imports only for features the kernels never use: scipy's
+# linear algebra, for BLAS (numba then computes np.correlate and np.convolve with its own loop
+# instead of np.dot), and cffi, for calling cffi functions. They are two thirds of the
+# registration's time: 0.2 s of a small job's (scripts/bench_startup.py --phases).
+WITHOUT = ("scipy.linalg", "cffi")
+_registering = threading.Lock()
 
 _WHAT = {
     "flip_times": "flip-time",
@@ -90,6 +111,7 @@ def warm_up(
     compiles on its own: compiling once is a saving, and a holder that hangs must not stop the
     run. Returns the kernels this process compiled.
     """
+    register_numba()
     cold = cold_kernels(kernels)
     if not cold:
         return []
@@ -108,6 +130,28 @@ def warm_up(
     if cold:
         logger.info("compiled %s in %.1f s", ", ".join(cold), time.perf_counter() - start)
     return cold
+
+
+def register_numba() -> None:
+    """Have numba register its library in this process, as its first compile or cache load
+    would, but without WITHOUT: while it registers, importing them fails at once (numba goes
+    without what they add); afterwards they import as usual. A library already imported, or a
+    registration already made (by any jitted code), is left as it is.
+    """
+    with _registering:
+        if "numba.np.arraymath" in sys.modules:  # registered: numba imports it to register
+            return
+        from numba.core.registry import cpu_target
+
+        blocked = [name for name in WITHOUT if name not in sys.modules]
+        for name in blocked:
+            sys.modules[name] = None  # type: ignore[assignment]  # import raises at once
+        try:
+            cpu_target.target_context.refresh()
+        finally:
+            for name in blocked:
+                if sys.modules.get(name, ...) is None:
+                    del sys.modules[name]
 
 
 @contextlib.contextmanager
