@@ -41,14 +41,16 @@ out, err = io.StringIO(), io.StringIO()
 with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
     statuses = [pipeline.cli.main(argv) for argv in json.loads(sys.argv[1])]
 loaded = sorted(name for name in json.loads(sys.argv[2]) if name in sys.modules)
+homes = sorted({name for name in sys.modules if name.removeprefix("pipeline.cli.") in
+                sys.modules["pipeline.cli.app"].HOMES.values()})
 print(json.dumps({"status": statuses[-1], "statuses": statuses, "loaded": loaded,
-                  "out": out.getvalue(), "err": err.getvalue()}))
+                  "homes": homes, "out": out.getvalue(), "err": err.getvalue()}))
 """
 
 
 def _probe(*argvs: list[str], cwd: Path = ROOT) -> dict[str, object]:
     """main(argv) for each argv in turn in one fresh interpreter: the statuses (the last's as
-    `status`), the output, and the HEAVY modules loaded by then.
+    `status`), the output, the HEAVY modules loaded by then, and the command modules (`homes`).
     """
     done = subprocess.run(
         [sys.executable, "-c", _PROBE, json.dumps(argvs), json.dumps(HEAVY)],
@@ -67,6 +69,27 @@ def _commands() -> list[str]:
     from pipeline.cli import app
 
     return sorted(typer.main.get_command(app).commands)  # type: ignore[attr-defined]
+
+
+def test_every_command_lives_where_the_table_of_homes_says_in_the_order_of_the_help() -> None:
+    import typer
+
+    from pipeline.cli import app
+    from pipeline.cli.app import HOMES
+
+    commands = typer.main.get_command(app).commands  # type: ignore[attr-defined]
+    assert list(commands) == list(HOMES)
+    homes = {name: command.callback.__module__ for name, command in commands.items()}
+    assert homes == {name: f"pipeline.cli.{module}" for name, module in HOMES.items()}
+
+
+def test_a_command_imports_its_own_module_alone_and_the_help_all_of_them() -> None:
+    from pipeline.cli.app import HOMES
+
+    assert _probe(["status", "--help"])["homes"] == ["pipeline.cli.jobs"]
+    assert _probe(["--help"])["homes"] == sorted(f"pipeline.cli.{m}" for m in set(HOMES.values()))
+    typo = _probe(["rnu", "job.yaml"])  # all of them, to say which name was meant
+    assert typo["status"] == 2 and "Did you mean 'run'?" in str(typo["err"])
 
 
 def test_the_help_of_every_command_loads_no_heavy_library() -> None:
@@ -88,6 +111,7 @@ def test_a_misspelt_key_is_one_line_with_exit_2_and_loads_no_heavy_library(
     assert probe["status"] == 2
     assert probe["err"] == "error: grid.resolutoin: unknown key; did you mean resolution?\n"
     assert probe["loaded"] == []
+    assert probe["homes"] == ["pipeline.cli.jobs"]
     assert not (tmp_path / "job.zarr").exists()
 
 

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import importlib
 import logging
 import os
 import re
 import signal
 import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import typer
@@ -27,22 +28,35 @@ try:  # typer >= 0.20 vendors its own click: its parser raises these, not the `c
 except ImportError:  # older typer uses click itself
     from click import exceptions as parser_errors  # type: ignore[no-redef]
 
-from pipeline.cli import (
-    chaos,
-    dimension,
-    experiments,
-    explore,
-    horizons,
-    jobs,
-    pictures,
-    sweeps,
-    verify,
-    video,
-    zoom,
-)
 from pipeline.errors import Interrupted, RunFailed, StoreDamaged, UserError
 
-__all__ = ["EXIT_STATUS", "app", "entry", "main", "shorten"]
+# `app` is made on first use (__getattr__ below).
+__all__ = ["EXIT_STATUS", "HOMES", "app", "entry", "main", "shorten"]  # noqa: F822
+
+# Where each command lives: its module under pipeline.cli, whose COMMANDS register it, in the
+# order `dpfractal --help` lists them. `dpfractal CMD ...` imports and registers CMD's module
+# alone (a tenth of a config error's time); --help, and a name that is no command, all of them
+# (tests/test_startup.py checks this table against the modules).
+HOMES = {
+    "run": "jobs",
+    "resume": "jobs",
+    "status": "jobs",
+    "submit": "jobs",
+    "extend": "horizons",
+    "verify": "verify",
+    "render": "pictures",
+    "pyramid": "pictures",
+    "evolution": "pictures",
+    "zoom": "zoom",
+    "zoom-video": "video",
+    "explore": "explore",
+    "energetics": "experiments",
+    "perturbation": "experiments",
+    "buds": "chaos",
+    "dimension": "dimension",
+    "sweep-summary": "sweeps",
+    "sweep-video": "sweeps",
+}
 
 
 def _os_error(exc: OSError) -> str:
@@ -72,15 +86,6 @@ EXIT_STATUS: tuple[
 )
 # Words longer than this are shown shortened: a 5 MB path must not become a 5 MB line.
 LONGEST_WORD = 200
-
-app = typer.Typer(
-    name="dpfractal",
-    help="The double pendulum flip-time fractal: compute maps into zarr stores and draw them.",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-)
 
 
 def shorten(message: str, longest: int = LONGEST_WORD) -> str:
@@ -160,30 +165,49 @@ def _signals_interrupt() -> Iterator[None]:
             signal.signal(number, handler)
 
 
-for module in (
-    jobs,
-    horizons,
-    verify,
-    pictures,
-    zoom,
-    video,
-    explore,
-    experiments,
-    chaos,
-    dimension,
-    sweeps,
-):
-    for command, example in module.COMMANDS:
-        app.command(epilog=f"Example:  {example}", short_help=_summary(command))(
-            _with_exit_status(command)
-        )
+def _app(modules: Iterable[str]) -> typer.Typer:
+    """The `dpfractal` app with the commands of these modules of pipeline.cli."""
+    app = typer.Typer(
+        name="dpfractal",
+        help="The double pendulum flip-time fractal: compute maps into zarr stores and draw them.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+        rich_markup_mode=None,
+    )
+    app.callback()(_group)  # a group, even with one command registered
+    for name in modules:
+        for command, example in importlib.import_module(f"pipeline.cli.{name}").COMMANDS:
+            app.command(epilog=f"Example:  {example}", short_help=_summary(command))(
+                _with_exit_status(command)
+            )
+    return app
+
+
+def _group() -> None:
+    # The app's callback: no options of its own; it makes a one-command app a group.
+    pass
+
+
+def __getattr__(name: str) -> typer.Typer:
+    # `app`, every command registered, on first use (tests and documentation tools); main()
+    # builds its own, of the command it runs.
+    if name != "app":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    app = _app(dict.fromkeys(HOMES.values()))
+    globals()["app"] = app
+    return app
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line (argv without the program name) and return its exit status."""
     if not logging.getLogger().handlers:
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    command = typer.main.get_command(app)
+    args = sys.argv[1:] if argv is None else argv
+    home = HOMES.get(args[0]) if args else None
+    command = typer.main.get_command(
+        _app(dict.fromkeys(HOMES.values()) if home is None else [home])
+    )
     _name_arguments(command)
     try:
         with _signals_interrupt():
