@@ -143,9 +143,12 @@ PHASES = textwrap.dedent(
     lap("import the compute code (zarr, the metrics)")
     chosen = choose_cluster(job.cluster, [job])
     lap(f"workers: auto -> {chosen.workers} (estimate the work)")
+    from pipeline.compute.warmup import job_kernels, warm_up
+    warm_up(job_kernels(job))
+    lap("register numba's library, look in its cache")
     import numpy as np
     kernels.flip_times(np.array([2.0]), np.array([2.0]), t_max=0.5)
-    lap("first kernel call (load numba's cache)")
+    lap("first kernel call (load the cached kernel)")
     run_job(job)
     lap("create the store and compute 1,024 cells here")
     from distributed import Client

@@ -105,8 +105,15 @@ unloaded = [name for name in WITHOUT if name not in sys.modules]
 kept = all(sys.modules[module.__name__] is module for module in before)
 for name in WITHOUT:
     importlib.import_module(name)  # importable again afterwards
+from numba.core.registry import cpu_target
 print(json.dumps({"registered": "numba.np.arraymath" in sys.modules, "unloaded": unloaded,
-                  "kept": kept}))
+                  "kept": kept, "target": cpu_target.target_context.codegen().magic_tuple()}))
+"""
+_TARGET = """
+import json
+import kernels.flips
+from numba.core.registry import cpu_target
+print(json.dumps(cpu_target.target_context.codegen().magic_tuple()))
 """
 
 
@@ -115,12 +122,18 @@ def test_numba_registers_its_library_without_the_optional_libraries_the_kernels_
     imported_before: list[str],
 ) -> None:
     # Two thirds of numba's registration time is scipy's linear algebra and cffi; they stay
-    # importable afterwards, and one imported before is left as it was.
+    # importable afterwards, and one imported before is left as it was. numba's target is the
+    # kernels' (kernels/jit.py's CPU features), or the cache would not be the workers'.
     done = subprocess.run(
         [sys.executable, "-c", _REGISTER, *imported_before],
         cwd=ROOT, capture_output=True, text=True, timeout=300, check=True,
     )  # fmt: skip
     probe = yaml.safe_load(done.stdout)
+    target = subprocess.run(
+        [sys.executable, "-c", _TARGET],
+        cwd=ROOT, capture_output=True, text=True, timeout=300, check=True,
+    )  # fmt: skip
+    assert probe["target"] == yaml.safe_load(target.stdout)
     assert probe["registered"] and probe["kept"], probe
     assert probe["unloaded"] == [
         name for name in ("scipy.linalg", "cffi") if name not in imported_before

@@ -62,7 +62,8 @@ def run_jobs(jobs: list[Job], cluster: Cluster, repair: bool = False) -> list[Ru
     cluster = chosen
     if cluster.scheduler is None and cluster.scheduler_file is None:
         # This machine computes: compile cold kernels once, before the workers start.
-        warm_up(list(dict.fromkeys(k for job in jobs for k in job_kernels(job))), terminal().print)
+        needed = list(dict.fromkeys(k for job in jobs for k in job_kernels(job)))
+        warm_up(needed, terminal().print, here=cluster.workers == 0)
     summaries = []
     with cluster_client(cluster, started=say_cluster_started) as client:
         say_dashboard(client)

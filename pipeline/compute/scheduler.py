@@ -45,6 +45,7 @@ __all__ = [
     "run_job",
     "run_tasks",
     "submit_job",
+    "summarize_run",
     "task_key_prefix",
 ]
 
@@ -203,7 +204,7 @@ def run_job(
         start = time.perf_counter()
         stats = run_tasks(job, tasks, client, progress)
         wall_s = time.perf_counter() - start
-    return _summary(job, tiles_total, tiles_before, tasks, stats, wall_s, workers)
+    return summarize_run(job, tiles_total, tiles_before, tasks, stats, wall_s, workers)
 
 
 def extend_job(
@@ -242,18 +243,19 @@ def _extend(job: Job, client: Client | None, progress: ProgressReporter | None) 
     wall_s = time.perf_counter() - start
     finish_extension(job)
     moved = sum(1 + (task.mirror is not None) for task in tasks)
-    return _summary(job, len(plan), len(plan) - moved, tasks, stats, wall_s, workers)
+    return summarize_run(job, len(plan), len(plan) - moved, tasks, stats, wall_s, workers)
 
 
-def _summary(
+def summarize_run(
     job: Job,
     tiles_total: int,
     tiles_before: int,
-    tasks: Sequence[TileTask],
+    tasks: Sequence[object],
     stats: Sequence[TaskStats],
     wall_s: float,
     workers: int,
 ) -> RunSummary:
+    """The summary of one run of `tasks` (a job's or a sweep's) from what each task did."""
     summary = RunSummary(
         tiles_total=tiles_total,
         tiles_before=tiles_before,

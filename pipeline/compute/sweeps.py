@@ -15,7 +15,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import kernels
-from pipeline.compute.scheduler import ProgressReporter, RunSummary, collect, task_key_prefix
+from pipeline.compute.scheduler import (
+    ProgressReporter,
+    RunSummary,
+    collect,
+    summarize_run,
+    task_key_prefix,
+)
 from pipeline.compute.tasks import TaskFailed, TaskStats, compute_tile
 from pipeline.compute.warmup import job_kernels, warm_up
 from pipeline.config import Job
@@ -167,14 +173,4 @@ def run_sweep(
         start = time.perf_counter()
         stats = run_sweep_tasks(job, tasks, client, progress)
         wall_s = time.perf_counter() - start
-    return RunSummary(
-        tiles_total=tiles_total,
-        tiles_before=tiles_before,
-        tasks=len(tasks),
-        points=sum(s.points for s in stats),
-        computed=sum(s.computed for s in stats),
-        wall_s=wall_s,
-        kernel_s=sum(s.kernel_s for s in stats),
-        write_s=sum(s.write_s for s in stats),
-        workers=workers,
-    )
+    return summarize_run(job, tiles_total, tiles_before, tasks, stats, wall_s, workers)

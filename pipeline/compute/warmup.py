@@ -101,6 +101,7 @@ def warm_up(
     kernels: Sequence[str],
     say: Callable[[str], None] | None = None,
     lock_wait_s: float | None = None,
+    here: bool = True,
 ) -> list[str]:
     """Make `kernels` ready in this process, compiling the cold ones once per machine.
 
@@ -109,12 +110,16 @@ def warm_up(
     cached and says nothing. A lock held longer than `lock_wait_s` (default: ten times the
     kernels' rough compile time, at least 5 min) is given up on with a warning, and this process
     compiles on its own: compiling once is a saving, and a holder that hangs must not stop the
-    run. Returns the kernels this process compiled.
+    run. `here`: this process calls the kernels next, so numba's library is registered now
+    (`register_numba`) even if nothing is compiled; a driver whose workers compute leaves it.
+    Returns the kernels this process compiled.
     """
-    register_numba()
+    if here:
+        register_numba()
     cold = cold_kernels(kernels)
     if not cold:
         return []
+    register_numba()  # what a compile does first
     from kernels import entry_points
 
     if lock_wait_s is None:
@@ -143,6 +148,8 @@ def register_numba() -> None:
             return
         from numba.core.registry import cpu_target
 
+        import kernels.jit  # noqa: F401  # its CPU features are read as numba's target is made
+
         blocked = [name for name in WITHOUT if name not in sys.modules]
         for name in blocked:
             sys.modules[name] = None  # type: ignore[assignment]  # import raises at once
@@ -162,25 +169,18 @@ def _machine_lock(path: str, wait_s: float) -> Iterator[None]:
     # file renamed), so compiling beside a holder that hangs is safe, only slower.
     try:
         import fcntl
+
+        from pipeline.store.backend import flock_within
     except ImportError:
         yield
         return
     with open(path, "a") as handle:
-        deadline = time.monotonic() + wait_s
-        while True:
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    logger.warning(
-                        "another process has held %s for %.0f s: compiling here without it",
-                        path,
-                        wait_s,
-                    )
-                    yield
-                    return
-                time.sleep(_LOCK_POLL_S)
+        if not flock_within(handle, wait_s, _LOCK_POLL_S):
+            logger.warning(
+                "another process has held %s for %.0f s: compiling here without it", path, wait_s
+            )
+            yield
+            return
         try:
             yield
         finally:

@@ -17,7 +17,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import IO, TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from pipeline.config import Job
 from pipeline.locations import parse_location
@@ -26,9 +26,32 @@ from pipeline.store.errors import StoreError, StoreLocked
 if TYPE_CHECKING:
     from zarr.abc.store import Store
 
-__all__ = ["LocalBackend", "StoreBackend", "StoreLocation", "job_store", "open_store"]
+__all__ = [
+    "LocalBackend",
+    "StoreBackend",
+    "StoreLocation",
+    "flock_within",
+    "job_store",
+    "open_store",
+]
 
 _LOCK_POLL_S = 0.02
+
+
+def flock_within(fd: int | IO[str], wait_s: float, poll_s: float = _LOCK_POLL_S) -> bool:
+    """Take an exclusive flock on the open file `fd`, trying every `poll_s` until `wait_s` (s)
+    have passed: whether it was taken. Serves the store's driver lock and the machine's compile
+    lock (pipeline/compute/warmup.py); each says in its own way what a lock not taken means.
+    """
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(poll_s)
 
 
 @runtime_checkable
@@ -141,18 +164,11 @@ class LocalBackend:
         self.path.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_RDONLY)
         try:
-            deadline = time.monotonic() + wait_s
-            while True:
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if time.monotonic() >= deadline:
-                        raise StoreLocked(
-                            f"{self.path} is in use by another dpfractal driver; wait for it to "
-                            "finish (`dpfractal status` follows it) or stop it first"
-                        ) from None
-                    time.sleep(_LOCK_POLL_S)
+            if not flock_within(fd, wait_s):
+                raise StoreLocked(
+                    f"{self.path} is in use by another dpfractal driver; wait for it to "
+                    "finish (`dpfractal status` follows it) or stop it first"
+                )
             yield
         finally:
             os.close(fd)
