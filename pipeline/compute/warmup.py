@@ -51,7 +51,7 @@ COMPILE_SECONDS = {"flip_times": 20.0, "chaos_indicators": 8.0, "simulate": 2.0}
 # What numba's library registration imports only for features the kernels never use: scipy's
 # linear algebra, for BLAS (numba then computes np.correlate and np.convolve with its own loop
 # instead of np.dot), and cffi, for calling cffi functions. They are two thirds of the
-# registration's time: 0.2 s of a small job's (scripts/bench_startup.py --phases).
+# registration's time: 0.1 s of a small job's on 2 EPYC cores (scripts/bench_startup.py).
 WITHOUT = ("scipy.linalg", "cffi")
 _registering = threading.Lock()
 
