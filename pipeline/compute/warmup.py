@@ -10,6 +10,10 @@ The driver calls it before a local cluster's workers start (pipeline/cli/jobs.py
 task calls it too (pipeline/compute/tasks.py), which is a look into the cache's index once per
 process when warm, and makes workers on other hosts compile once per host, under the same lock.
 numba is imported only here, inside the functions, so importing this module stays light.
+
+Before anything compiles or loads, `warm_up` has numba register its library in this process
+(`register_numba`), which its first compile or cache load would do anyway, without the two
+optional libraries numba imports then for features no kernel uses.
 """
 
 from __future__ import annotations
@@ -17,12 +21,22 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 
 from pipeline.config import Job
 
-__all__ = ["COMPILE_SECONDS", "LOCK_NAME", "announcement", "cold_kernels", "job_kernels", "warm_up"]
+__all__ = [
+    "COMPILE_SECONDS",
+    "LOCK_NAME",
+    "announcement",
+    "cold_kernels",
+    "job_kernels",
+    "register_numba",
+    "warm_up",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -33,6 +47,13 @@ _LOCK_POLL_S = 0.1
 # 2-core AMD EPYC, docs/explanation/kernel-performance.md): only for the announcement's
 # "about"; machines differ by 3x.
 COMPILE_SECONDS = {"flip_times": 20.0, "chaos_indicators": 8.0, "simulate": 2.0}
+
+# What numba's library registration imports only for features the kernels never use: scipy's
+# linear algebra, for BLAS (numba then computes np.correlate and np.convolve with its own loop
+# instead of np.dot), and cffi, for calling cffi functions. They are two thirds of the
+# registration's time: 0.1 s of a small job's on 2 EPYC cores (scripts/bench_startup.py).
+WITHOUT = ("scipy.linalg", "cffi")
+_registering = threading.Lock()
 
 _WHAT = {
     "flip_times": "flip-time",
@@ -80,6 +101,7 @@ def warm_up(
     kernels: Sequence[str],
     say: Callable[[str], None] | None = None,
     lock_wait_s: float | None = None,
+    here: bool = True,
 ) -> list[str]:
     """Make `kernels` ready in this process, compiling the cold ones once per machine.
 
@@ -88,11 +110,16 @@ def warm_up(
     cached and says nothing. A lock held longer than `lock_wait_s` (default: ten times the
     kernels' rough compile time, at least 5 min) is given up on with a warning, and this process
     compiles on its own: compiling once is a saving, and a holder that hangs must not stop the
-    run. Returns the kernels this process compiled.
+    run. `here`: this process calls the kernels next, so numba's library is registered now
+    (`register_numba`) even if nothing is compiled; a driver whose workers compute leaves it.
+    Returns the kernels this process compiled.
     """
+    if here:
+        register_numba()
     cold = cold_kernels(kernels)
     if not cold:
         return []
+    register_numba()  # what a compile does first
     from kernels import entry_points
 
     if lock_wait_s is None:
@@ -110,6 +137,30 @@ def warm_up(
     return cold
 
 
+def register_numba() -> None:
+    """Have numba register its library in this process, as its first compile or cache load
+    would, but without WITHOUT: while it registers, importing them fails at once (numba goes
+    without what they add); afterwards they import as usual. A library already imported, or a
+    registration already made (by any jitted code), is left as it is.
+    """
+    with _registering:
+        if "numba.np.arraymath" in sys.modules:  # registered: numba imports it to register
+            return
+        from numba.core.registry import cpu_target
+
+        import kernels.jit  # noqa: F401  # its CPU features are read as numba's target is made
+
+        blocked = [name for name in WITHOUT if name not in sys.modules]
+        for name in blocked:
+            sys.modules[name] = None  # type: ignore[assignment]  # import raises at once
+        try:
+            cpu_target.target_context.refresh()
+        finally:
+            for name in blocked:
+                if sys.modules.get(name, ...) is None:
+                    del sys.modules[name]
+
+
 @contextlib.contextmanager
 def _machine_lock(path: str, wait_s: float) -> Iterator[None]:
     # An advisory lock on a file in the cache folder: the processes of one host sharing that
@@ -118,25 +169,18 @@ def _machine_lock(path: str, wait_s: float) -> Iterator[None]:
     # file renamed), so compiling beside a holder that hangs is safe, only slower.
     try:
         import fcntl
+
+        from pipeline.store.backend import flock_within
     except ImportError:
         yield
         return
     with open(path, "a") as handle:
-        deadline = time.monotonic() + wait_s
-        while True:
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    logger.warning(
-                        "another process has held %s for %.0f s: compiling here without it",
-                        path,
-                        wait_s,
-                    )
-                    yield
-                    return
-                time.sleep(_LOCK_POLL_S)
+        if not flock_within(handle, wait_s, _LOCK_POLL_S):
+            logger.warning(
+                "another process has held %s for %.0f s: compiling here without it", path, wait_s
+            )
+            yield
+            return
         try:
             yield
         finally:
