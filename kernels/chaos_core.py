@@ -15,31 +15,25 @@ import math
 import numpy as np
 from numba import njit
 
-from .jit import FLAGS, INLINE
-from .variational import hermite, tangent_accelerations, top_level, variational_step
+from .jit import FLAGS, PIECE
+from .trig import sincos
+from .variational import SYSTEM, circle_tangent, hermite, top_level, variational_step
+from .verner7 import vern7_factor
 
 _LANES = 64
 _GOLDEN = 0.6180339887498949
-_SAFETY = 0.9
 
-# Offsets of the lane fields in the flat state array.
-_P1, _P2, _Q1, _Q2, _F1, _F2 = (k * _LANES for k in range(6))
-_D1, _D2, _E1, _E2, _K1, _K2 = (k * _LANES for k in range(6, 12))
-_U, _W, _T, _H, _L1, _L2, _COUNT, _LOG, _NEXT = (k * _LANES for k in range(12, 21))
-_O1, _O2, _OQ1, _OQ2, _OF1, _OF2, _OH = (k * _LANES for k in range(21, 28))
-_TURN1, _TURN2, _RENORM, _ENDED = (k * _LANES for k in range(28, 32))
-_FIELDS = 32
-
-
-@njit(**INLINE)
-def _step_factor(err2):
-    # err**(-1/4) from three square roots, as kernels/integrators.py (pow does not vectorize).
-    fac = _SAFETY / math.sqrt(math.sqrt(math.sqrt(err2)))
-    fac = 5.0 if fac > 5.0 else fac
-    return fac if fac > 0.2 else 0.2
+# Offsets of the lane fields in the flat state array: the system (variational.SYSTEM order),
+# its accelerations, the bookkeeping, the last step's start (O...) and the sweep's flags.
+_C1, _S1, _W1, _C2, _S2, _W2, _P1, _P2, _D1, _D2, _E1, _E2, _U, _W = (k * _LANES for k in range(14))
+assert len(SYSTEM) == 14
+_F1, _F2, _K1, _K2, _T, _H, _L1, _L2, _COUNT, _LOG, _NEXT = (k * _LANES for k in range(14, 25))
+_O1, _O2, _OQ1, _OQ2, _OF1, _OF2, _OH = (k * _LANES for k in range(25, 32))
+_TURN1, _TURN2, _RENORM, _ENDED = (k * _LANES for k in range(32, 36))
+_FIELDS = 36
 
 
-@njit(**INLINE)
+@njit(**PIECE)
 def _turning(watch, p0, p1, q0, q1, h, two_pi):
     # The angle turns round within the step (its rate changes sign) and, allowing for the
     # excursion, may reach another passage band: the count then needs the extremum.
@@ -50,7 +44,7 @@ def _turning(watch, p0, p1, q0, q1, h, two_pi):
     return watch & (q0 * q1 <= 0.0) & spans
 
 
-@njit(**FLAGS)
+@njit(**FLAGS, no_cpython_wrapper=True)
 def _passes_with_turn(p0, p1, q0, q1, a0, a1, h, two_pi):
     # Passes within a step holding one turning point: to the extremum and back from it.
     sign = 1.0 if (q0 > 0.0 or (q0 == 0.0 and q1 < 0.0)) else -1.0
@@ -83,7 +77,6 @@ def chaos_core(
     lyapunov[i]: maximal finite-time Lyapunov exponent (1/s); megno[i]: <Y>(t_max);
     flips[i]: passes of the watched angle(s) over the flip angle (pi, or 2 pi if `two_pi`).
     """
-    ca, cb, cc, cp, cq = coeffs
     tau2 = tau * tau
     weight1 = 1.0 if watch1 else 0.0
     weight2 = 1.0 if watch2 else 0.0
@@ -106,22 +99,23 @@ def chaos_core(
             remaining = t_max - tj
             last = lane[_H + j] >= remaining
             hs = remaining if last else lane[_H + j]
-            a1 = lane[_P1 + j]
-            a2 = lane[_P2 + j]
-            w1 = lane[_Q1 + j]
-            w2 = lane[_Q2 + j]
+            y = (
+                lane[_C1 + j], lane[_S1 + j], lane[_W1 + j], lane[_C2 + j], lane[_S2 + j],
+                lane[_W2 + j], lane[_P1 + j], lane[_P2 + j], lane[_D1 + j], lane[_D2 + j],
+                lane[_E1 + j], lane[_E2 + j], lane[_U + j], lane[_W + j],
+            )  # fmt: skip
             f1 = lane[_F1 + j]
             f2 = lane[_F2 + j]
-            n1, n2, m1, m2, g1, g2, c1, c2, y1, y2, r1, r2, nu, nw, err2 = variational_step(
-                tj, a1, a2, w1, w2, f1, f2, lane[_D1 + j], lane[_D2 + j], lane[_E1 + j],
-                lane[_E2 + j], lane[_K1 + j], lane[_K2 + j], lane[_U + j], lane[_W + j], hs,
-                rtol, atol, tau2, ca, cb, cc, cp, cq,
-            )  # fmt: skip
+            x, g1, g2, q1, q2, err2 = variational_step(
+                tj, y, f1, f2, lane[_K1 + j], lane[_K2 + j], hs, rtol, atol, tau2, coeffs
+            )
             ok = err2 <= 1.0
-            fac = _step_factor(err2)
+            fac = vern7_factor(err2)
             fac = fac if ok or fac < 1.0 else 1.0  # never grow right after a rejection
             hn = hs * fac
             lane[_H + j] = h_max if hn > h_max else hn
+            a1, a2, w1, w2 = y[6], y[7], y[2], y[5]
+            n1, n2, m1, m2 = x[6], x[7], x[2], x[5]
             lane[_O1 + j] = a1
             lane[_O2 + j] = a2
             lane[_OQ1 + j] = w1
@@ -146,20 +140,12 @@ def chaos_core(
             lane[_RENORM + j] = ok & (t_new >= lane[_NEXT + j])
             lane[_ENDED + j] = ok & last
             lane[_T + j] = t_new
-            lane[_P1 + j] = n1 if ok else a1
-            lane[_P2 + j] = n2 if ok else a2
-            lane[_Q1 + j] = m1 if ok else w1
-            lane[_Q2 + j] = m2 if ok else w2
+            for field in range(14):  # the system, at constant offsets
+                lane[field * _LANES + j] = x[field] if ok else y[field]
             lane[_F1 + j] = g1 if ok else f1
             lane[_F2 + j] = g2 if ok else f2
-            lane[_D1 + j] = c1 if ok else lane[_D1 + j]
-            lane[_D2 + j] = c2 if ok else lane[_D2 + j]
-            lane[_E1 + j] = y1 if ok else lane[_E1 + j]
-            lane[_E2 + j] = y2 if ok else lane[_E2 + j]
-            lane[_K1 + j] = r1 if ok else lane[_K1 + j]
-            lane[_K2 + j] = r2 if ok else lane[_K2 + j]
-            lane[_U + j] = nu if ok else lane[_U + j]
-            lane[_W + j] = nw if ok else lane[_W + j]
+            lane[_K1 + j] = q1 if ok else lane[_K1 + j]
+            lane[_K2 + j] = q2 if ok else lane[_K2 + j]
         # Scalar sweep: rare events, retire and refill.
         for j in range(_LANES):
             i = point[j]
@@ -168,12 +154,12 @@ def chaos_core(
             h = lane[_OH + j]
             if lane[_TURN1 + j]:
                 lane[_COUNT + j] += _passes_with_turn(
-                    lane[_O1 + j], lane[_P1 + j], lane[_OQ1 + j], lane[_Q1 + j],
+                    lane[_O1 + j], lane[_P1 + j], lane[_OQ1 + j], lane[_W1 + j],
                     lane[_OF1 + j], lane[_F1 + j], h, two_pi,
                 )  # fmt: skip
             if lane[_TURN2 + j]:
                 lane[_COUNT + j] += _passes_with_turn(
-                    lane[_O2 + j], lane[_P2 + j], lane[_OQ2 + j], lane[_Q2 + j],
+                    lane[_O2 + j], lane[_P2 + j], lane[_OQ2 + j], lane[_W2 + j],
                     lane[_OF2 + j], lane[_F2 + j], h, two_pi,
                 )  # fmt: skip
             if lane[_RENORM + j] or lane[_ENDED + j]:
@@ -200,21 +186,26 @@ def chaos_core(
                     for field in range(0, _NEXT + 1, _LANES):
                         lane[field + j] = 0.0
                     lane[_T + j] = t_max  # an idle lane takes zero-length steps
+                    lane[_C1 + j] = 1.0  # on the unit circle
+                    lane[_C2 + j] = 1.0
                     lane[_D1 + j] = 1.0  # and keeps a non-zero tangent (no 0/0)
                     active -= 1
 
 
-@njit(**FLAGS)
+@njit(**FLAGS, no_cpython_wrapper=True)
 def _load(lane, point, j, i, theta1, theta2, h0, renorm, two_pi, coeffs):
     # A fresh point in lane j: at rest at its starting angles, time 0, the first trial step, and
     # the unit tangent (1, 1, 0, 0) / sqrt(2): a perturbation of both starting angles.
-    ca, cb, cc, cp, cq = coeffs
     d = 1.0 / math.sqrt(2.0)
-    a1, a2, k1, k2 = tangent_accelerations(
-        theta1[i], theta2[i], 0.0, 0.0, d, d, 0.0, 0.0, ca, cb, cc, cp, cq
-    )
+    s1, c1 = sincos(theta1[i])
+    s2, c2 = sincos(theta2[i])
+    a1, a2, k1, k2 = circle_tangent(c1, s1, 0.0, c2, s2, 0.0, d, d, 0.0, 0.0, coeffs)
     for field in range(0, _FIELDS * _LANES, _LANES):
         lane[field + j] = 0.0
+    lane[_C1 + j] = c1
+    lane[_S1 + j] = s1
+    lane[_C2 + j] = c2
+    lane[_S2 + j] = s2
     lane[_P1 + j] = theta1[i]
     lane[_P2 + j] = theta2[i]
     lane[_F1 + j] = a1

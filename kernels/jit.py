@@ -29,6 +29,9 @@ FLAGS = {"fastmath": FASTMATH, "error_model": "numpy", "cache": True, "forceinli
 # The pieces of a lane loop's body (a step, the right-hand side, sincos): numba compiles each once
 # and LLVM inlines it into the loop (LLVM's `alwaysinline`), which the loop needs to vectorize.
 INLINE = FLAGS | {"forceinline": True}
+# A piece that only jitted code calls: numba skips its CPython wrapper, which costs about as much
+# to compile as a small function itself (the chaos kernel has a dozen such pieces; kernel 2.4.0).
+PIECE = INLINE | {"no_cpython_wrapper": True}
 
 
 def prefer_full_width() -> None:

@@ -15,7 +15,7 @@ evaluation is docs/explanation/trig-free.md). What that changes against integrat
 - the error norm takes, per arm, the tangential component c e_s - s e_c of the (c, s) error (the
   angle's error, to first order) scaled by atol + rtol (a unit vector's size), and the rate's as
   before; the radial part (the drift off the unit circle) is not in it;
-- each accepted (c, s) is put back on the unit circle (`_project`) before the accelerations at
+- each accepted (c, s) is put back on the unit circle (`project`) before the accelerations at
   the step's end are evaluated, so the drift never accumulates, even over 10,000 sqrt(l/g).
 
 Written on scalars and tuples that LLVM inlines (kernels/jit.py), so that the lane loop compiles
@@ -105,8 +105,22 @@ _R7 = (_A7_1, _A7_3, _A7_4, _A7_5, _A7_6)
 _R8 = (_A8_1, _A8_3, _A8_4, _A8_5, _A8_6, _A8_7)
 _R9 = (_A9_1, _A9_3, _A9_4, _A9_5, _A9_6, _A9_7, _A9_8)
 _R10 = (_A10_1, _A10_3, _A10_4, _A10_5, _A10_6, _A10_7)
-_WEIGHTS = (_B1, _B4, _B5, _B6, _B7, _B8, _B9)  # over stages 1, 4 to 9
-_ERRORS = (_E1, _E4, _E5, _E6, _E7, _E8, _E9, _E10)  # over stages 1, 4 to 10
+ROWS = (_R2, _R3, _R4, _R5, _R6, _R7, _R8, _R9, _R10)
+WEIGHTS = (_B1, _B4, _B5, _B6, _B7, _B8, _B9)  # over stages 1, 4 to 9
+ERRORS = (_E1, _E4, _E5, _E6, _E7, _E8, _E9, _E10)  # over stages 1, 4 to 10
+# The nodes c_i of stages 2 to 10, the published values (the variational lanes' MEGNO quadrature
+# needs each stage's time).
+NODES = (
+    0.005,
+    0.1088888888888888888888888888888888888889,
+    0.1633333333333333333333333333333333333333,
+    0.4555,
+    0.6095094489978381317087004421486024949638,
+    0.884,
+    0.925,
+    1.0,
+    1.0,
+)
 
 
 @njit(**INLINE)
@@ -166,7 +180,7 @@ def vern7_stages(ya, yb, fa, fb, h, coeffs):
 @njit(**INLINE)
 def _arm_error2(y, n, k, h, rtol, atol):
     # The arm's squared scaled error: the tangential part of (c, s), and the rate.
-    e = combine((0.0, 0.0, 0.0), h, _ERRORS, (k[0], k[2], k[3], k[4], k[5], k[6], k[7], k[8]))
+    e = combine((0.0, 0.0, 0.0), h, ERRORS, (k[0], k[2], k[3], k[4], k[5], k[6], k[7], k[8]))
     tangential = n[0] * e[1] - n[1] * e[0]
     return scaled_error2(tangential, 1.0, 1.0, rtol, atol) + scaled_error2(
         e[2], y[2], n[2], rtol, atol
@@ -174,7 +188,8 @@ def _arm_error2(y, n, k, h, rtol, atol):
 
 
 @njit(**INLINE)
-def _project(n):
+def project(n):
+    """(c, s, w) with (c, s) put back on the unit circle."""
     # Back onto the unit circle: 1/sqrt(r2) = 1 - d/2 + 3 d^2/8 + O(d^3) with d = r2 - 1, about
     # the tolerance after a step, so the series is exact to ~1e-19 (and even in s: mirror-safe).
     d = n[0] * n[0] + n[1] * n[1] - 1.0
@@ -190,11 +205,11 @@ def vern7_step(ya, yb, fa, fb, h, rtol, atol, coeffs):
     error.
     """
     ka, kb = vern7_stages(ya, yb, fa, fb, h, coeffs)
-    na = combine(ya, h, _WEIGHTS, (ka[0], ka[2], ka[3], ka[4], ka[5], ka[6], ka[7]))
-    nb = combine(yb, h, _WEIGHTS, (kb[0], kb[2], kb[3], kb[4], kb[5], kb[6], kb[7]))
+    na = combine(ya, h, WEIGHTS, (ka[0], ka[2], ka[3], ka[4], ka[5], ka[6], ka[7]))
+    nb = combine(yb, h, WEIGHTS, (kb[0], kb[2], kb[3], kb[4], kb[5], kb[6], kb[7]))
     err2 = 0.25 * (_arm_error2(ya, na, ka, h, rtol, atol) + _arm_error2(yb, nb, kb, h, rtol, atol))
-    na = _project(na)
-    nb = _project(nb)
+    na = project(na)
+    nb = project(nb)
     ga, gb = circle_accelerations(na[0], na[1], na[2], nb[0], nb[1], nb[2], coeffs)
     return na, nb, ga, gb, err2
 
