@@ -21,7 +21,9 @@ disturbs it less than wall time; wall time is shown beside the compile times).
   cell). Several fresh processes per side (`--processes`); the table shows medians.
 
     python scripts/bench_kernel.py [--baseline 8003618] [--stride 17] [--repeat 3]
-        [--processes 3] [--chaos-stride 4]
+        [--processes 3] [--chaos-stride 4] [--chaos-only]
+
+`--chaos-only` measures the chaos kernel alone (its compile and its cells/s).
 """
 
 import argparse
@@ -124,8 +126,8 @@ def timed(fn, *args, **kw):
 # --- in a child process: the kernels on PYTHONPATH ------------------------------------------
 
 
-def child_compile() -> dict:
-    """CPU and wall seconds of each kernel's first call in this process (tiny inputs)."""
+def child_compile(names: tuple[str, ...]) -> dict:
+    """CPU and wall seconds of each named kernel's first call in this process (tiny inputs)."""
     a, b = np.array([2.0, 1.0, -2.5]), np.array([2.5, -1.0, 2.9])
     calls = {
         "flip_times": lambda: kernels.flip_times(a, b, t_max=2.0, with_states=True),
@@ -133,7 +135,7 @@ def child_compile() -> dict:
         "simulate": lambda: kernels.simulate(a, b, np.array([0.5, 1.0])),
     }
     found = {}
-    for name in COMPILED:
+    for name in names:
         wall, cpu = time.perf_counter(), time.process_time()
         calls[name]()
         found[name] = {"cpu": time.process_time() - cpu, "wall": time.perf_counter() - wall}
@@ -156,6 +158,15 @@ def lanes(a, b, rule, count):
     return out, sec, steps.sum(axis=0) / max(a.size, 1)
 
 
+def child_chaos(stride: int, chaos_stride: int) -> dict:
+    """Chaos indicators per cell (cells/s) of every `chaos_stride`-th cell of the sub-grid."""
+    a, b = seed_subgrid(stride)
+    kernels.chaos_indicators(a[:8], b[:8], PHYSICS, t_max=1.0)
+    pick = slice(0, a.size, chaos_stride)
+    _, sec = timed(kernels.chaos_indicators, a[pick], b[pick], PHYSICS, t_max=25.0)
+    return {"chaos": a[pick].size / sec, "version": kernels.KERNEL_VERSION}
+
+
 def child_lanes(stride: int, repeat: int, chaos_stride: int) -> dict:
     """Per flip rule: the fastest of `repeat` runs (CPU s) and step counts; rods; chaos."""
     from kernels.starts import mirror_unique
@@ -176,12 +187,7 @@ def child_lanes(stride: int, repeat: int, chaos_stride: int) -> dict:
     pick = slice(0, a.size, 4)
     _, sec = timed(kernels.flip_times, a[pick], b[pick], ROD, **rods)
     found["rod_either_100"] = a[pick].size / sec
-    kernels.chaos_indicators(a[:8], b[:8], PHYSICS, t_max=1.0)
-    pick = slice(0, a.size, chaos_stride)
-    _, sec = timed(kernels.chaos_indicators, a[pick], b[pick], PHYSICS, t_max=25.0)
-    found["chaos"] = a[pick].size / sec
-    found["version"] = kernels.KERNEL_VERSION
-    return found
+    return found | child_chaos(stride, chaos_stride)
 
 
 # --- in the parent: both sides, the tables --------------------------------------------------
@@ -195,10 +201,11 @@ def run_child(path: Path, cache: Path, *args: str) -> dict:
 
 
 def compile_table(cold: dict, warm: dict) -> None:
+    names = tuple(cold["new"])
     print("\ncompile, first call in a fresh process (CPU s; wall s in brackets)")
     print(f"{'kernel':18s} {'side':9s} {'cold':>17s} {'warm (cache)':>15s} {'cold ratio':>10s}")
     totals = {side: [0.0, 0.0] for side in cold}
-    for name in COMPILED:
+    for name in names:
         for side in cold:
             c, w = cold[side][name], warm[side][name]
             totals[side][0] += c["cpu"]
@@ -209,6 +216,14 @@ def compile_table(cold: dict, warm: dict) -> None:
     for side, (c, w) in totals.items():
         ratio = totals["baseline"][0] / c
         print(f"{'all kernels':18s} {side:9s} {c:7.1f}          {w:6.2f}         {ratio:9.1f}x")
+
+
+def chaos_table(runs: dict) -> None:
+    """The chaos indicators' cells/s, medians over processes, and their ratio."""
+    base = float(np.median([run["chaos"] for run in runs["baseline"]]))
+    new = float(np.median([run["chaos"] for run in runs["new"]]))
+    label = "chaos indicators, seed, 25 s (cells/s)"
+    print(f"{label:48s} baseline {base:8.1f}  new {new:8.1f}  {new / base:5.2f}x")
 
 
 def lanes_table(runs: dict) -> None:
@@ -233,11 +248,11 @@ def lanes_table(runs: dict) -> None:
                   f"{100 * gflops * 1e9 / peak:6.1f}%")  # fmt: skip
         same = runs["baseline"][0][rule]["digest"] == runs["new"][0][rule]["digest"]
         print(f"{rule:7s} flip times bit for bit the baseline's: {'yes' if same else 'NO'}")
-    for key, label in (("rod_either_100", "either, rods g = l = 1, T = 100 s (points/s)"),
-                       ("chaos", "chaos indicators, seed, 25 s (cells/s)")):  # fmt: skip
-        base = float(np.median([run[key] for run in runs["baseline"]]))
-        new = float(np.median([run[key] for run in runs["new"]]))
-        print(f"{label:48s} baseline {base:8.1f}  new {new:8.1f}  {new / base:5.2f}x")
+    base = float(np.median([run["rod_either_100"] for run in runs["baseline"]]))
+    new = float(np.median([run["rod_either_100"] for run in runs["new"]]))
+    label = "either, rods g = l = 1, T = 100 s (points/s)"
+    print(f"{label:48s} baseline {base:8.1f}  new {new:8.1f}  {new / base:5.2f}x")
+    chaos_table(runs)
 
 
 def main() -> None:
@@ -247,6 +262,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per rule (best)")
     parser.add_argument("--processes", type=int, default=3, help="fresh processes per side")
     parser.add_argument("--chaos-stride", type=int, default=4, help="every k-th cell for chaos")
+    parser.add_argument("--chaos-only", action="store_true",
+                        help="only the chaos kernel: its compile and its cells/s")  # fmt: skip
     parser.add_argument("--json", type=Path, help="also write the raw figures here")
     parser.add_argument("--tables", type=Path, help="print the tables of a --json file, only")
     parser.add_argument("--child", nargs="*", help=argparse.SUPPRESS)
@@ -254,11 +271,14 @@ def main() -> None:
     if args.tables is not None:
         saved = json.loads(args.tables.read_text())
         compile_table(saved["cold"], saved["warm"])
-        lanes_table(saved["runs"])
+        (chaos_table if "second" not in saved["runs"]["new"][0] else lanes_table)(saved["runs"])
         return
+    names = ("chaos_indicators",) if args.chaos_only else COMPILED
     if args.child is not None:  # one process's measurements, as JSON for the parent
-        if args.child == ["compile"]:
-            print(json.dumps(child_compile()))
+        if args.child[0] == "compile":
+            print(json.dumps(child_compile(tuple(args.child[1:]))))
+        elif args.child[0] == "chaos":
+            print(json.dumps(child_chaos(args.stride, args.chaos_stride)))
         else:
             print(json.dumps(child_lanes(args.stride, args.repeat, args.chaos_stride)))
         return
@@ -272,8 +292,8 @@ def main() -> None:
         cold, warm = {}, {}
         for side, path in sides.items():
             cache = Path(tmp) / f"cache-{side}"
-            cold[side] = run_child(path, cache, "compile")
-            warm[side] = run_child(path, cache, "compile")
+            cold[side] = run_child(path, cache, "compile", *names)
+            warm[side] = run_child(path, cache, "compile", *names)
             print(f"{side}: compiled ({sum(v['cpu'] for v in cold[side].values()):.0f} CPU s)",
                   flush=True)  # fmt: skip
         a, _ = seed_subgrid(args.stride)
@@ -283,7 +303,8 @@ def main() -> None:
         )
         compile_table(cold, warm)
         runs: dict = {side: [] for side in sides}
-        lane_args = ["lanes", "--stride", str(args.stride), "--repeat", str(args.repeat),
+        what = "chaos" if args.chaos_only else "lanes"
+        lane_args = [what, "--stride", str(args.stride), "--repeat", str(args.repeat),
                      "--chaos-stride", str(args.chaos_stride)]  # fmt: skip
         for k in range(args.processes):
             for side, path in sides.items():  # alternate: both sides meet the same moments
@@ -292,7 +313,7 @@ def main() -> None:
             print(f"lanes: process pair {k + 1} of {args.processes} done", flush=True)
         if args.json is not None:
             args.json.write_text(json.dumps({"cold": cold, "warm": warm, "runs": runs}))
-        lanes_table(runs)
+        (chaos_table if args.chaos_only else lanes_table)(runs)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 For random starts over (-pi, pi)^2 (island included: its orbits are the regular ones), the
 reference (tests/chaos_reference.py: complex-step tangent, renormalised every 1 s) runs at
-rtol = atol = 1e-12 and again at 1e-13 / 1e-14. Starts where the two agree on lambda, <Y> and
+rtol = atol = 1e-12 and again at 1e-13 / 1e-14 (kept under ~/.cache/dpfractal per setting,
+points and seed). Starts where the two agree on lambda, <Y> and
 the final state (1e-3, 1e-3, 1e-6) are well-conditioned: there the kernel's lambda and <Y> must
 be within a few percent. On every start the regular/chaotic verdict (<Y> below or above
 REGULAR_MEGNO) must agree on at least 99 %; on the chaos-limited chaotic starts, only the sea's
@@ -34,6 +35,7 @@ from chaos_reference import reference_set  # noqa: E402
 import kernels  # noqa: E402
 from pipeline.metrics import REGULAR_MEGNO  # noqa: E402
 
+CACHE = Path.home() / ".cache" / "dpfractal"
 SETTINGS = {
     "seed": (kernels.Pendulum(), 25.0),
     "rods": (kernels.Pendulum(model="rod", g=1.0, length=1.0, length2=0.7, mass2=1.8), 40.0),
@@ -43,6 +45,21 @@ SETTINGS = {
 def _reference(args: tuple) -> dict:
     starts, physics, t_max = args
     return reference_set(starts, physics.coefficients(), physics.time_scale(), t_max)
+
+
+def reference(starts: np.ndarray, physics, t_max: float, jobs: int, name: str) -> dict:
+    """The DOP853 reference of these starts, computed once and kept under ~/.cache/dpfractal
+    (it does not depend on the kernel: a kernel change is checked against the same figures)."""
+    path = CACHE / f"chaos-reference-{name}.npz"
+    if path.exists():
+        return dict(np.load(path))
+    chunks = np.array_split(starts, jobs * 4)
+    with ProcessPoolExecutor(jobs) as pool:
+        parts = list(pool.map(_reference, [(c, physics, t_max) for c in chunks]))
+    ref = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, **ref)
+    return ref
 
 
 def main() -> None:
@@ -61,10 +78,7 @@ def main() -> None:
         threshold_study(starts, physics, t_max, args.horizon)
         return
     t0 = time.perf_counter()
-    chunks = np.array_split(starts, args.jobs * 4)
-    with ProcessPoolExecutor(args.jobs) as pool:
-        parts = list(pool.map(_reference, [(c, physics, t_max) for c in chunks]))
-    ref = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    ref = reference(starts, physics, t_max, args.jobs, f"{args.setting}-{args.points}-{args.seed}")
     good = ref["converged"]
     print(
         f"{args.setting}: {args.points} starts, t_max {t_max:g} s; reference "

@@ -30,32 +30,32 @@ def write_tile(
 
     `values` holds each array of `arrays` in the tile's shape. The last of `arrays` is the
     tile's commit marker (a run's done marker, an extension's `horizon`): every other array is
-    written at once (their chunks are independent: one zarr event-loop round, IO and
-    compression overlapping), and the marker only after all of them, in the tile and its mirror.
-    zarr's local store writes each chunk to a temporary file and renames it, so a killed writer
-    leaves a chunk either old or new; writing the marker last means a tile whose marker is
-    written has every other array in place (tests/test_store_recovery.py, tests/test_store.py,
-    tests/test_extension.py).
+    written at once (their chunks are independent: IO and compression overlap, and the mirror's
+    values are built on a thread while the tile's own chunks encode), and the marker only after
+    all of them, in the tile and its mirror. zarr's local store writes each chunk to a temporary
+    file and renames it, so a killed writer leaves a chunk either old or new; writing the marker
+    last means a tile whose marker is written has every other array in place
+    (tests/test_store_recovery.py, tests/test_store.py, tests/test_extension.py).
     """
     from zarr.core.sync import sync
 
     if not arrays:
         return
     root = open_store(location).zarr_root()
-    *data, marker = arrays
-    sync(_write_arrays(root, data, tile, values, mirror, map_index))
-    sync(_write_arrays(root, [marker], tile, values, mirror, map_index))
+    # One trip to zarr's event loop per tile (each costs a thread hand-over and a wake-up).
+    sync(_write_tile(root, arrays, tile, values, mirror, map_index))
 
 
-async def _write_arrays(
+async def _write_tile(
     root: object,
     specs: Sequence[ArraySpec],
     tile: Tile,
     values: Mapping[str, npt.NDArray],
     mirror: Tile | None,
-    map_index: tuple[int, ...] = (),
+    map_index: tuple[int, ...],
 ) -> None:
-    # Open every array, then write every chunk, each step concurrently.
+    # Open every array at once, the marker's too (opening writes nothing); write every chunk
+    # but the marker's at once; the marker's chunks once all of those are in place.
     import asyncio
 
     from zarr.api.asynchronous import open_array
@@ -63,14 +63,45 @@ async def _write_arrays(
     opened = await asyncio.gather(
         *(open_array(store=root, path=spec.name, mode="r+") for spec in specs)
     )
-    writes = []
-    for spec, array in zip(specs, opened, strict=True):
-        data = np.asarray(values[spec.name], dtype=spec.dtype)
-        writes.append(array.setitem((*map_index, tile.rows, tile.cols), data))
-        if mirror is not None:
-            where = (*map_index, mirror.rows, mirror.cols)
-            writes.append(array.setitem(where, mirror_values(data, spec)))
+    *data, marker = zip(specs, opened, strict=True)
+    await asyncio.gather(
+        *(_write_array(array, spec, tile, values, mirror, map_index) for spec, array in data)
+    )
+    await _write_array(marker[1], marker[0], tile, values, mirror, map_index)
+
+
+async def _write_array(
+    array: object,
+    spec: ArraySpec,
+    tile: Tile,
+    values: Mapping[str, npt.NDArray],
+    mirror: Tile | None,
+    map_index: tuple[int, ...],
+) -> None:
+    # The tile's chunk and its mirror's, concurrently.
+    import asyncio
+
+    data = np.asarray(values[spec.name], dtype=spec.dtype)
+    writes = [array.setitem((*map_index, tile.rows, tile.cols), data)]
+    if mirror is not None:
+        writes.append(_write_mirror(array, spec, data, mirror, map_index))
     await asyncio.gather(*writes)
+
+
+async def _write_mirror(
+    array: object,
+    spec: ArraySpec,
+    data: npt.NDArray,
+    mirror: Tile,
+    map_index: tuple[int, ...],
+) -> None:
+    import asyncio
+
+    if any(sign != 1 for sign in spec.mirror_sign):  # work to do: on a thread, off the loop
+        flipped = await asyncio.to_thread(mirror_values, data, spec)
+    else:
+        flipped = mirror_values(data, spec)  # a view
+    await array.setitem((*map_index, mirror.rows, mirror.cols), flipped)
 
 
 def mirror_values(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
@@ -80,8 +111,13 @@ def mirror_values(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
     flipped = data[::-1, ::-1]
     if all(sign == 1 for sign in spec.mirror_sign):
         return flipped
-    signed = flipped * np.asarray(spec.mirror_sign, dtype=flipped.dtype)
-    return np.where(np.isnan(flipped), flipped, signed)
+    # One copy, then the negated fields' non-NaN values negated in place: -x is x * -1 to the
+    # bit, so these are the bytes of `flipped * sign` with NaN kept (one pass fewer, no
+    # temporaries).
+    out = np.array(flipped)
+    negate = np.asarray(spec.mirror_sign) < 0
+    np.negative(out, out=out, where=negate & ~np.isnan(out))
+    return out
 
 
 def done_tiles(
