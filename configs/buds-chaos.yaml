@@ -9,7 +9,7 @@ flip: {pendulum: second, angle: pi, t_max: 25.0}
 grid: {theta1: [-pi, pi], theta2: [-pi, pi], resolution: [720, 720], tile: 120}
 integrator: {}
 metrics: [flip_time, lyapunov, megno, flips]
-chaos: {}   # optional: rtol, atol (default 1e-10), renormalise (s; default sqrt(l/g))
+chaos: {}   # optional: rtol, atol (default 3e-10), renormalise (s; default sqrt(l/g))
 store: ../out/buds-chaos.zarr
 cluster: {workers: 2}
 zooms:

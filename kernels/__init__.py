@@ -8,7 +8,8 @@ The physics travels as one frozen `Pendulum`; the flip rule as keywords.
     trig         vectorizable sin/cos
     dynamics     `Pendulum`, its coefficients, the equations of motion, energy
     integrators  one Dormand-Prince 5(4) step on scalars (trajectories), the dense output
-    verner7      one Verner 7(6) step on scalars (the flip-time lanes)
+    verner7      one Verner 7(6) step on scalars (the flip-time lanes; its tableau for the chaos
+                 lanes)
     dense_output Verner's 7th-order interpolant of that step (where the flips are)
     crossings    where on that interpolant an angle first reaches the flip angle
     flip_core    the jitted SIMD-lane flip-time loop
@@ -16,7 +17,7 @@ The physics travels as one frozen `Pendulum`; the flip rule as keywords.
                  `continue_flips` (exact horizon extension)
     starts       validated starts, mirror representatives
     trajectory   `simulate`: states at given times
-    variational  the tangent (exact Jacobian) and one DP5(4) step of state + tangent + MEGNO
+    variational  the tangent (exact Jacobian) and one Verner 7(6) step of state + tangent + MEGNO
     chaos_core   the jitted SIMD-lane loop of the variational system
     chaos        `chaos_indicators`: Lyapunov exponent, MEGNO, number of flips
 """
@@ -66,7 +67,10 @@ def __getattr__(name: str) -> object:
 # the second pendulum's default tolerance is 4e-9 (was 2e-9).
 # 2.3.0: the flip lanes integrate each arm's (cos, sin, omega), no trig in the step (flip times
 # move by ~1e-9 s); saved states carry cos, sin and the passages over the top (kernels/state.py).
-KERNEL_VERSION = "2.3.0"
+# 2.4.0: the chaos lanes step with Verner 7(6) on each arm's (cos, sin, omega), the tangent and
+# MEGNO's quadratures, at a default tolerance of 3e-10 (was DP5(4) on (theta, omega) at 1e-10):
+# chaos indicators change within their accuracy; flip times are unchanged.
+KERNEL_VERSION = "2.4.0"
 
 __all__ = [
     "CHAOS_TOLERANCE",

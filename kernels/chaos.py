@@ -19,7 +19,10 @@ from .starts import as_angles, mirror_unique
 
 # rtol = atol of the variational integration: tests/test_chaos.py and scripts/check_chaos.py
 # hold lambda and MEGNO within 1 % of scipy's DOP853 at 1e-12 on well-conditioned starts here.
-CHAOS_TOLERANCE = 1e-10
+# Kernel 2.4.0's Verner 7(6) at 3e-10 is as accurate as 2.3.0's DP5(4) at 1e-10 (largest
+# relative errors on 300 starts, lambda and <Y>: seed 1.1e-4 and 1.1e-5, were 2.4e-4 and
+# 1.3e-4; unequal rods 5.6e-4 and 4.7e-5, were 4.9e-4 and 1.1e-4; docs/explanation/accuracy.md).
+CHAOS_TOLERANCE = 3e-10
 
 
 def default_renormalisation(physics: Pendulum) -> float:

@@ -161,7 +161,9 @@ def variational_step(t, y, f1, f2, k1, k2, h, rtol, atol, tau2, coeffs):
 @njit(**PIECE)
 def hermite(s, p0, p1, q0, q1, a0, a1, h):
     """A coordinate at fraction s in [0, 1] of a step of h s: quintic Hermite from its value,
-    rate and acceleration at both ends (error O(h^6), below the step's own)."""
+    rate and acceleration at both ends (error O(h^6)). It only decides whether an angle that
+    turns round within a step near the top passes it (chaos_core._passes_with_turn): flip counts
+    agree with a densely sampled trajectory (tests/test_chaos.py)."""
     d = p1 - p0
     u0 = h * q0
     u1 = h * q1
