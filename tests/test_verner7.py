@@ -37,6 +37,14 @@ def test_constants_are_the_published_values_rounded_once():
         assert getattr(v7, name) == float(value), name
 
 
+def test_the_nodes_are_the_published_values_rounded_once_and_the_rows_sums():
+    # The chaos lanes take each stage's time from NODES (stages 2 to 10), its sum from ROWS.
+    t = rk_lanes.exact("vern7")
+    assert v7.NODES == tuple(float(t["c"][i]) for i in range(2, t["stages"] + 1))
+    for i, row in zip(range(2, t["stages"] + 1), v7.ROWS, strict=True):
+        assert math.isclose(sum(row), v7.NODES[i - 2], rel_tol=1e-14), i
+
+
 def test_the_tableau_meets_its_order_conditions_and_no_higher():
     # Exact arithmetic on the published digits: rows sum to the nodes, both weight sets to 1,
     # every rooted tree up to order 7 (6 for the embedded weights), and order 8 fails.
