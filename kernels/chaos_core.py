@@ -84,13 +84,12 @@ def chaos_core(
     lane = np.zeros(_FIELDS * _LANES)
     point = np.full(_LANES, -1, dtype=np.int64)
 
-    taken = 0
-    active = 0
-    for j in range(_LANES):
-        if taken < n:
-            _load(lane, point, j, taken, theta1, theta2, h0, renorm, two_pi, coeffs)
-            taken += 1
-            active += 1
+    # The first points fill the lanes in order (point j in lane j: one compiled `_load`, where
+    # a count starting at the literal 0 would type a second one).
+    taken = min(n, _LANES)
+    active = taken
+    for j in range(taken):
+        _load(lane, point, j, j, theta1, theta2, h0, renorm, two_pi, coeffs)
 
     while active > 0:
         # Vectorized sweep: one step attempt for every lane.
