@@ -34,6 +34,11 @@ from .jit import INLINE, PIECE
 from .trig import sincos
 from .verner7 import ERRORS, NODES, ROWS, WEIGHTS, project
 
+# Each row length is one more compiled `_weighted`: stage 2's single term is taken apart, and the
+# error's last one, so the error shares the weights' length (7), and no length 1 or 8 compiles.
+_A21 = ROWS[0][0]
+_ERRORS_HEAD = ERRORS[:7]  # over stages 1, 4 to 9
+_E10 = ERRORS[7]  # stage 10
 SYSTEM = ("c1", "s1", "w1", "c2", "s2", "w2", "th1", "th2", "d1", "d2", "e1", "e2", "u", "w")
 
 
@@ -129,7 +134,7 @@ def variational_step(t, y, f1, f2, k1, k2, h, rtol, atol, tau2, coeffs):
     squared RMS scaled error of the eight state and tangent components.
     """
     r1 = _rates(t, y, f1, f2, k1, k2, tau2)
-    r2 = _stage(t + NODES[0] * h, y, h, _weighted(ROWS[0], (r1,)), tau2, coeffs)
+    r2 = _stage(t + NODES[0] * h, y, h * _A21, r1, tau2, coeffs)
     r3 = _stage(t + NODES[1] * h, y, h, _weighted(ROWS[1], (r1, r2)), tau2, coeffs)
     r4 = _stage(t + NODES[2] * h, y, h, _weighted(ROWS[2], (r1, r3)), tau2, coeffs)
     r5 = _stage(t + NODES[3] * h, y, h, _weighted(ROWS[3], (r1, r3, r4)), tau2, coeffs)
@@ -141,7 +146,7 @@ def variational_step(t, y, f1, f2, k1, k2, h, rtol, atol, tau2, coeffs):
     )
     r10 = _stage(t + NODES[8] * h, y, h, _weighted(ROWS[8], (r1, r3, r4, r5, r6, r7)), tau2, coeffs)
     n = _axpy(y, h, _weighted(WEIGHTS, (r1, r4, r5, r6, r7, r8, r9)))
-    e = _weighted(ERRORS, (r1, r4, r5, r6, r7, r8, r9, r10))  # the error, over h
+    e = _axpy(_weighted(_ERRORS_HEAD, (r1, r4, r5, r6, r7, r8, r9)), _E10, r10)  # error / h
     err2 = 0.0
     for i in (0, 3):  # per arm: the tangential part of the (c, s) error, and the rate's
         tangential = h * (n[i] * e[i + 1] - n[i + 1] * e[i])

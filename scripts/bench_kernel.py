@@ -21,9 +21,10 @@ disturbs it less than wall time; wall time is shown beside the compile times).
   cell). Several fresh processes per side (`--processes`); the table shows medians.
 
     python scripts/bench_kernel.py [--baseline 8003618] [--stride 17] [--repeat 3]
-        [--processes 3] [--chaos-stride 4] [--chaos-only]
+        [--processes 3] [--chaos-stride 4] [--chaos-only] [--compile-only]
 
-`--chaos-only` measures the chaos kernel alone (its compile and its cells/s).
+`--chaos-only` measures the chaos kernel alone (its compile and its cells/s); `--compile-only`
+prints the compile table alone.
 """
 
 import argparse
@@ -264,6 +265,7 @@ def main() -> None:
     parser.add_argument("--chaos-stride", type=int, default=4, help="every k-th cell for chaos")
     parser.add_argument("--chaos-only", action="store_true",
                         help="only the chaos kernel: its compile and its cells/s")  # fmt: skip
+    parser.add_argument("--compile-only", action="store_true", help="only the compile table")
     parser.add_argument("--json", type=Path, help="also write the raw figures here")
     parser.add_argument("--tables", type=Path, help="print the tables of a --json file, only")
     parser.add_argument("--child", nargs="*", help=argparse.SUPPRESS)
@@ -302,6 +304,8 @@ def main() -> None:
             f"seed sub-grid {a.size} points (stride {args.stride}), single thread"
         )
         compile_table(cold, warm)
+        if args.compile_only:
+            return
         runs: dict = {side: [] for side in sides}
         what = "chaos" if args.chaos_only else "lanes"
         lane_args = [what, "--stride", str(args.stride), "--repeat", str(args.repeat),
