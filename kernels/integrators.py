@@ -2,8 +2,8 @@
 
 The step is written out on scalars so that a loop over structure-of-arrays lanes compiles to one
 SIMD body (no branches: selects only, and the polynomial sin/cos of `trig`). It returns, besides
-the new state and its accelerations, the squared RMS error norm. `simulate` and the variational
-lanes use it; the flip-time lanes use Verner's 7(6) pair (`verner7`).
+the new state and its accelerations, the squared RMS error norm. `simulate` uses it; the
+flip-time and (since kernel 2.4.0) the variational lanes use Verner's 7(6) pair (`verner7`).
 """
 
 import math
