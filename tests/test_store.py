@@ -138,6 +138,37 @@ def test_the_last_array_given_is_the_commit_marker_as_an_extension_needs(job) ->
     assert (zarr.open_array(job.store, path="horizon", mode="r")[tile.rows, tile.cols] == 40).all()
 
 
+def test_a_mirror_tile_holds_the_flipped_values_with_the_mirror_signs_and_nan_kept(job) -> None:
+    # The obvious reference: flip both axes, multiply each field by its sign, keep every NaN as
+    # it was (its sign bit too). Signed zeros, infinities and NaN of both signs included.
+    create_store(job, "k-1")
+    plan = plan_tiles(job.grid)
+    tile = plan[0]
+    mirror = mirror_of(tile, job.grid)
+    by_name = {spec.name: spec for spec in store_arrays(job)}
+    rng = np.random.default_rng(5)
+    state = rng.normal(size=(*tile.shape, len(STATE_FIELDS)))
+    state[state > 1.2] = np.nan
+    state[state < -1.5] = -np.nan
+    state[0, 0] = 0.0
+    state[0, 1] = -0.0
+    state[1, 0] = np.inf
+    values = {
+        "flip_time": rng.uniform(0, 10, tile.shape),
+        "continuation/state": state,
+        "horizon": np.full(tile.shape, job.flip.t_max),
+        "status": np.ones(tile.shape, np.uint8),
+    }
+    write_tile(job.store, tile, values, store_arrays(job), mirror=mirror)
+    group = zarr.open_group(job.store, mode="r")
+    for name, data in values.items():
+        flipped = data[::-1, ::-1].astype(by_name[name].dtype)
+        sign = np.asarray(by_name[name].mirror_sign or (1,), dtype=flipped.dtype)
+        expected = np.where(np.isnan(flipped), flipped, flipped * sign)
+        got = np.asarray(group[name][mirror.rows, mirror.cols])
+        assert got.tobytes() == np.ascontiguousarray(expected).tobytes(), name
+
+
 def test_done_tiles_come_from_one_listing_and_damage_is_for_verify(job) -> None:
     # A status chunk damaged after it was written still lists as done (nothing is read per
     # tile, so status and planning stay fast on 30,000 tiles); verify reads it and says so.
