@@ -1,7 +1,8 @@
 """A fault-injecting HTTP proxy on 127.0.0.1, between dpfractal and the S3 server (moto).
 
-Every request is forwarded to the server as it came (one upstream connection per client
-connection, HTTP/1.1 keep-alive both ways), unless the proxy's `Faults` say otherwise:
+Every request is forwarded to the server as it came (HTTP/1.1 keep-alive towards the client; an
+upstream connection is kept for the next request when the server keeps it open, which moto's
+werkzeug never does), unless the proxy's `Faults` say otherwise:
 
 - `slowdown`: answer 503 SlowDown (S3's throttling reply) without forwarding;
 - `reset`: forward, then send the response's headers and half its body and reset the
@@ -13,20 +14,24 @@ connection, HTTP/1.1 keep-alive both ways), unless the proxy's `Faults` say othe
 
 Each fault hits a request with its own probability, drawn from a seeded generator, and is
 counted (`counts`), so a test can assert that the faults it asked for really happened.
+
+The proxy is one asyncio event loop on a thread of its own: it parses only the request line and
+the headers that frame a message, relays bodies as they come, and keeps no thread per
+connection, so that a fault-free run through it costs little more than a direct one
+(scripts/bench_faults.py measures it). Every wait is bounded, and leaving the context manager
+stops the loop and closes every connection.
 """
 
 from __future__ import annotations
 
-import http.client
+import asyncio
 import random
 import socket
-import socketserver
 import struct
 import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from http.server import BaseHTTPRequestHandler
 from urllib.parse import urlsplit
 
 __all__ = ["FaultProxy", "Faults"]
@@ -35,6 +40,16 @@ _SLOWDOWN = (
     b'<?xml version="1.0" encoding="UTF-8"?>\n<Error><Code>SlowDown</Code>'
     b"<Message>Please reduce your request rate.</Message></Error>"
 )
+_SLOWDOWN_HEAD = (
+    b"HTTP/1.1 503 Slow Down\r\nContent-Type: application/xml\r\n"
+    b"Content-Length: %d\r\n\r\n" % len(_SLOWDOWN)
+)
+# Bounds on every wait: a client's keep-alive connection idle between requests, one exchange
+# with the server (http.client's timeout before), and a connection held unanswered.
+IDLE_S = 120.0
+UPSTREAM_S = 30.0
+HOLD_S = 300.0
+_PIECE = 1 << 16
 
 
 @dataclass
@@ -91,116 +106,70 @@ class Faults:
             self.counts[name] += 1
 
 
-def _reset(connection: socket.socket) -> None:
-    # SO_LINGER 0: close() sends RST at once, as a dropped connection does.
-    connection.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
-    connection.close()
+@dataclass(frozen=True)
+class _Head:
+    """A message's start line and headers, as sent, with what frames its body."""
+
+    raw: bytes
+    start: list[bytes]  # request: method, target, version; response: version, status, reason
+    length: int | None  # Content-Length, or None
+    chunked: bool
+    close: bool  # "Connection: close"
+    expect_continue: bool
 
 
-class _Handler(BaseHTTPRequestHandler):
-    protocol_version = "HTTP/1.1"
-    # Headers and body leave in separate writes: with Nagle's algorithm the body would wait on
-    # the client's delayed ACK (tens of ms a request), which is the proxy's cost, not a fault.
-    disable_nagle_algorithm = True
-    server: _Server
-
-    def log_message(self, format: str, *args: object) -> None:  # noqa: A002
-        pass  # no request log on the terminal
-
-    def _upstream(self) -> http.client.HTTPConnection:
-        if getattr(self, "_connection", None) is None:
-            self._connection = http.client.HTTPConnection(*self.server.upstream, timeout=30)
-            self._connection.connect()
-            self._connection.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        return self._connection
-
-    def _forward(self) -> tuple[int, str, list[tuple[str, str]], bytes] | None:
-        length = int(self.headers.get("Content-Length", 0) or 0)
-        body = self.rfile.read(length) if length else None
-        headers = {k: v for k, v in self.headers.items() if k.lower() != "connection"}
-        for attempt in range(2):  # the server may have closed an idle upstream connection
-            try:
-                connection = self._upstream()
-                connection.request(self.command, self.path, body=body, headers=headers)
-                response = connection.getresponse()
-                data = response.read()
-                return response.status, response.reason, response.getheaders(), data
-            except (http.client.HTTPException, OSError):
-                self._connection = None
-                if attempt:
-                    return None
-        return None
-
-    def _handle(self) -> None:
-        faults = self.server.faults
-        fault, wait_s = faults.draw(self.command, self.path)
-        if fault is not None:
-            faults.count(fault)
-        if fault == "outage":
-            self.close_connection = True
-            _reset(self.connection)
-            return
-        if fault == "slowdown":
-            length = int(self.headers.get("Content-Length", 0) or 0)
-            if length:
-                self.rfile.read(length)
-            self.send_response(503, "Slow Down")
-            self.send_header("Content-Type", "application/xml")
-            self.send_header("Content-Length", str(len(_SLOWDOWN)))
-            self.end_headers()
-            self.wfile.write(_SLOWDOWN)
-            return
-        if fault == "latency":
-            time.sleep(wait_s)
-        answer = self._forward()
-        if answer is None or fault == "ambiguous_put":
-            # The server has the write (or never answered); the client hears nothing until it
-            # gives up, and the connection is then gone.
-            self.close_connection = True
-            self.server.hold(self.connection)
-            return
-        status, reason, headers, data = answer
-        self.send_response_only(status, reason)
-        for name, value in headers:
-            if name.lower() not in ("connection", "transfer-encoding", "content-length"):
-                self.send_header(name, value)
-        self.send_header("Content-Length", str(len(data)))
-        self.end_headers()
-        if fault == "reset" and self.command != "HEAD":
-            self.wfile.write(data[: len(data) // 2])
-            self.wfile.flush()
-            self.close_connection = True
-            _reset(self.connection)
-            return
-        if self.command != "HEAD":
-            self.wfile.write(data)
-
-    do_GET = do_PUT = do_POST = do_DELETE = do_HEAD = _handle
+def _parse(raw: bytes) -> _Head:
+    lines = raw.split(b"\r\n")
+    length, chunked, close, expect = None, False, False, False
+    for line in lines[1:]:
+        name, _, value = line.partition(b":")
+        name = name.strip().lower()
+        if name == b"content-length":
+            length = int(value)
+        elif name == b"transfer-encoding":
+            chunked = b"chunked" in value.lower()
+        elif name == b"connection":
+            close = b"close" in value.lower()
+        elif name == b"expect":
+            expect = b"100-continue" in value.lower()
+    return _Head(raw, lines[0].split(b" ", 2), length, chunked, close, expect)
 
 
-class _Server(socketserver.ThreadingMixIn, socketserver.TCPServer):
-    daemon_threads = True
-    allow_reuse_address = True
+def _without(head: _Head, *names: bytes) -> bytes:
+    """The head's bytes, less the named headers (lower case)."""
+    lines = head.raw.split(b"\r\n")
+    kept = [lines[0]]
+    kept += [line for line in lines[1:] if line.partition(b":")[0].strip().lower() not in names]
+    return b"\r\n".join(kept)
 
-    def __init__(self, upstream: tuple[str, int], faults: Faults) -> None:
-        super().__init__(("127.0.0.1", 0), _Handler)
-        self.upstream = upstream
-        self.faults = faults
-        self._held: list[socket.socket] = []
 
-    def hold(self, connection: socket.socket) -> None:
-        """Keep a connection open, unanswered, until the proxy stops."""
-        self._held.append(connection.dup())
+async def _body(reader: asyncio.StreamReader, head: _Head, has_body: bool) -> list[bytes]:
+    """A message's body as it came on the wire (chunked framing kept), in pieces."""
+    if not has_body:
+        return []
+    if head.chunked:
+        pieces = []
+        while True:
+            line = await reader.readuntil(b"\r\n")
+            pieces.append(line)
+            size = int(line.split(b";", 1)[0], 16)
+            if size == 0:  # trailers, then an empty line
+                while (line := await reader.readuntil(b"\r\n")) != b"\r\n":
+                    pieces.append(line)
+                pieces.append(line)
+                return pieces
+            pieces.append(await reader.readexactly(size + 2))
+    if head.length is None:
+        return [await reader.read()]  # a response framed by the end of its connection
+    return [await reader.readexactly(head.length)] if head.length else []
 
-    def shutdown_request(self, request: socket.socket) -> None:  # type: ignore[override]
-        try:
-            super().shutdown_request(request)
-        except OSError:
-            pass  # already reset
 
-    def close_held(self) -> None:
-        for connection in self._held:
-            connection.close()
+def _reset(writer: asyncio.StreamWriter) -> None:
+    # SO_LINGER 0: closing sends RST at once, as a dropped connection does.
+    writer.get_extra_info("socket").setsockopt(
+        socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0)
+    )
+    writer.transport.abort()
 
 
 class FaultProxy:
@@ -208,27 +177,146 @@ class FaultProxy:
 
     def __init__(self, upstream: str, faults: Faults | None = None) -> None:
         parts = urlsplit(upstream)
-        self._server = _Server(
-            (parts.hostname or "127.0.0.1", parts.port or 80), faults or Faults()
-        )
-        host, port = self._server.server_address[:2]
+        self._upstream = (parts.hostname or "127.0.0.1", parts.port or 80)
+        self._faults = faults or Faults()
+        self._listener = socket.create_server(("127.0.0.1", 0))
+        host, port = self._listener.getsockname()[:2]
         self.endpoint = f"http://{host}:{port}"
-        self._thread = threading.Thread(target=self._server.serve_forever, daemon=True)
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._loop.run_forever, daemon=True)
+        self._connections: set[asyncio.Task[None]] = set()
 
     @property
     def faults(self) -> Faults:
         """The faults in force (and their counts)."""
-        return self._server.faults
+        return self._faults
 
     def inject(self, faults: Faults) -> None:
         """Apply other faults from the next request on."""
-        self._server.faults = faults
+        self._faults = faults
 
     def __enter__(self) -> FaultProxy:
         self._thread.start()
+        asyncio.run_coroutine_threadsafe(self._start(), self._loop).result(timeout=10)
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._server.shutdown()
-        self._server.close_held()
-        self._server.server_close()
+        try:
+            asyncio.run_coroutine_threadsafe(self._stop(), self._loop).result(timeout=10)
+        finally:
+            self._loop.call_soon_threadsafe(self._loop.stop)
+            self._thread.join(timeout=10)
+            if not self._thread.is_alive():
+                self._loop.close()
+
+    async def _start(self) -> None:
+        # asyncio sets TCP_NODELAY on every TCP connection it makes or accepts.
+        self._server = await asyncio.start_server(self._serve, sock=self._listener)
+
+    async def _stop(self) -> None:
+        self._server.close()
+        for connection in self._connections:
+            connection.cancel()  # held ones included: their clients see the connection close
+        await asyncio.gather(*self._connections, return_exceptions=True)
+
+    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        """One client connection: its requests, one after another, until it or a fault ends."""
+        task = asyncio.current_task()
+        assert task is not None
+        self._connections.add(task)
+        kept: _Connection | None = None
+        try:
+            while True:
+                async with asyncio.timeout(IDLE_S):
+                    raw = await reader.readuntil(b"\r\n\r\n")
+                go_on, kept = await self._request(_parse(raw[:-4]), reader, writer, kept)
+                if not go_on:
+                    return
+        except (OSError, EOFError, ValueError, TimeoutError, asyncio.LimitOverrunError):
+            pass  # the client went away, or sent what the proxy does not read
+        finally:
+            self._connections.discard(task)
+            if kept is not None:
+                kept[1].close()
+            writer.close()
+
+    async def _request(
+        self,
+        head: _Head,
+        reader: asyncio.StreamReader,
+        writer: asyncio.StreamWriter,
+        kept: _Connection | None,
+    ) -> tuple[bool, _Connection | None]:
+        """Answer one request, faults applied; whether the connection goes on, and the server
+        connection kept for the next request."""
+        method = head.start[0].decode("latin-1")
+        faults = self._faults
+        fault, wait_s = faults.draw(method, head.start[1].decode("latin-1"))
+        if fault is not None:
+            faults.count(fault)
+        if fault == "outage":
+            _reset(writer)
+            return False, kept
+        if head.expect_continue:
+            writer.write(b"HTTP/1.1 100 Continue\r\n\r\n")
+        async with asyncio.timeout(UPSTREAM_S):
+            body = await _body(reader, head, head.chunked or head.length is not None)
+        if fault == "slowdown":
+            writer.write(_SLOWDOWN_HEAD + _SLOWDOWN)
+            await writer.drain()
+            return not head.close, kept
+        if fault == "latency":
+            await asyncio.sleep(wait_s)
+        request = _without(head, b"connection", b"expect") + b"\r\n\r\n" + b"".join(body)
+        answer, kept = await self._forward(request, method, kept)
+        if answer is None or fault == "ambiguous_put":
+            # The server has the write (or never answered); the client hears nothing until it
+            # gives up and closes the connection.
+            async with asyncio.timeout(HOLD_S):
+                await reader.read()
+            return False, kept
+        response, data = answer
+        out = _without(response, b"connection")
+        if response.length is None and not response.chunked and data:
+            out += b"\r\nContent-Length: %d" % len(data)  # it was framed by the close
+        out += b"\r\n\r\n"
+        if fault == "reset" and method != "HEAD":
+            writer.write(out + data[: len(data) // 2])
+            await writer.drain()
+            _reset(writer)
+            return False, kept
+        writer.write(out + data)  # one write: the head and body leave together
+        await writer.drain()
+        return not head.close, kept
+
+    async def _forward(
+        self, request: bytes, method: str, kept: _Connection | None
+    ) -> tuple[tuple[_Head, bytes] | None, _Connection | None]:
+        """One exchange with the server: its response (None if there was none), and the
+        connection if the server keeps it open."""
+        for reused in (True, False) if kept is not None else (False,):
+            try:
+                async with asyncio.timeout(UPSTREAM_S):
+                    if not reused:
+                        kept = await asyncio.open_connection(*self._upstream)
+                    assert kept is not None
+                    kept[1].write(request)
+                    raw = await kept[0].readuntil(b"\r\n\r\n")
+                    head = _parse(raw[:-4])
+                    status = int(head.start[1])
+                    framed = head.length is not None or head.chunked
+                    has_body = method != "HEAD" and status >= 200 and status not in (204, 304)
+                    data = b"".join(await _body(kept[0], head, has_body))
+            except (OSError, EOFError, ValueError, TimeoutError, asyncio.LimitOverrunError):
+                if kept is not None:
+                    kept[1].close()
+                kept = None
+                continue  # a kept connection the server had closed: once more on a new one
+            if head.close or (has_body and not framed):
+                kept[1].close()
+                kept = None
+            return (head, data), kept
+        return None, None
+
+
+_Connection = tuple[asyncio.StreamReader, asyncio.StreamWriter]
