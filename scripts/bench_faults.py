@@ -5,15 +5,19 @@ the proxy with no faults, then through it with each fault of the tests, in alter
 `--repeats` rounds so that the machine's drift hits every variant alike. Prints the median
 wall time of each and its ratio to the direct run, and checks every store's bytes against the
 direct one's. Each run is a `dpfractal run` process of its own, so that the proxy and the
-S3 server (threads of this process) do not share an interpreter lock with the driver.
+S3 server (threads of this process) do not share an interpreter lock with the driver. The
+rounds alternate their order (direct first, then last), and the requests the proxy forwarded in a
+fault-free run are counted, so that its cost also reads per request. `--against REV` adds the
+proxy of another git revision (its tests/faults.py), fault-free, to the same rounds.
 
     .venv/bin/python scripts/bench_faults.py --repeats 3
-    .venv/bin/python scripts/bench_faults.py --repeats 5 --variants direct,proxy
+    .venv/bin/python scripts/bench_faults.py --repeats 5 --variants direct,proxy --against be669d2
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import logging
 import os
 import statistics
@@ -22,6 +26,7 @@ import sys
 import tempfile
 import time
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 
 import obstore
@@ -52,6 +57,62 @@ def _objects(endpoint: str, bucket: str, prefix: str) -> dict[str, bytes]:
     return {k: bytes(obstore.get(store, k).bytes()) for k in keys if "/c/" in k}
 
 
+_MOTO = """
+import logging, sys
+from moto.server import ThreadedMotoServer
+logging.getLogger("werkzeug").setLevel(logging.ERROR)
+server = ThreadedMotoServer(ip_address="127.0.0.1", port=0, verbose=False)
+server.start()
+print("http://%s:%d" % server.get_host_and_port(), flush=True)
+sys.stdin.read()  # until the benchmark closes it
+"""
+
+
+def _moto(in_process: bool) -> Iterator[str]:
+    """moto's S3 server, in this process (as the tests have it) or in a process of its own;
+    its endpoint."""
+    if in_process:
+        from moto.server import ThreadedMotoServer
+
+        logging.getLogger("werkzeug").setLevel(logging.ERROR)
+        server = ThreadedMotoServer(ip_address="127.0.0.1", port=0, verbose=False)
+        server.start()
+        try:
+            host, port = server.get_host_and_port()
+            yield f"http://{host}:{port}"
+        finally:
+            server.stop()
+        return
+    process = subprocess.Popen(
+        [sys.executable, "-c", _MOTO], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    assert process.stdin is not None and process.stdout is not None
+    try:
+        yield process.stdout.readline().strip()
+    finally:
+        process.stdin.close()
+        process.wait(timeout=30)
+
+
+def _proxy_at(revision: str) -> type[FaultProxy]:
+    """The FaultProxy class of tests/faults.py at a git revision."""
+    root = Path(__file__).resolve().parents[1]
+    source = subprocess.run(
+        ["git", "-C", str(root), "show", f"{revision}:tests/faults.py"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    path = Path(tempfile.mkdtemp(prefix="bench-faults-proxy-")) / "faults_then.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("faults_then", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module.FaultProxy
+
+
 def main_(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -61,20 +122,29 @@ def main_(argv: list[str] | None = None) -> None:
         default=",".join(VARIANTS),
         help=f"comma-separated, from: {', '.join(VARIANTS)} (direct always runs)",
     )
+    parser.add_argument(
+        "--moto",
+        choices=["own-process", "in-process"],
+        default="own-process",
+        help="where the S3 server runs: by default in a process of its own, so that the proxy "
+        "(a thread of this process) shares no interpreter lock with it; the tests have both "
+        "in one process",
+    )
+    parser.add_argument("--against", metavar="REV", help="also the proxy at this git revision")
     args = parser.parse_args(argv)
     chosen = {"direct"} | {name.strip() for name in args.variants.split(",")}
     if unknown := chosen - set(VARIANTS):
         parser.error(f"unknown variants: {', '.join(sorted(unknown))}")
     variants = {name: faults for name, faults in VARIANTS.items() if name in chosen}
+    proxies = dict.fromkeys(variants, FaultProxy)
+    if args.against:
+        then = f"proxy at {args.against}"
+        variants[then], proxies[then] = {}, _proxy_at(args.against)
 
     import boto3
-    from moto.server import ThreadedMotoServer
 
-    logging.getLogger("werkzeug").setLevel(logging.ERROR)
-    server = ThreadedMotoServer(ip_address="127.0.0.1", port=0, verbose=False)
-    server.start()
-    host, port = server.get_host_and_port()
-    moto = f"http://{host}:{port}"
+    moto_server = _moto(in_process=args.moto == "in-process")
+    moto = next(moto_server)
     os.environ.update(
         AWS_ACCESS_KEY_ID="bench",
         AWS_SECRET_ACCESS_KEY="bench",
@@ -86,8 +156,10 @@ def main_(argv: list[str] | None = None) -> None:
     folder = Path(tempfile.mkdtemp(prefix="bench-faults-"))
     times: dict[str, list[float]] = {name: [] for name in variants}
     reference: dict[str, bytes] | None = None
+    requests: list[int] = []
     for round_ in range(args.repeats):
-        for name, faults in variants.items():
+        order = list(variants.items())
+        for name, faults in order if round_ % 2 == 0 else order[::-1]:
             prefix = f"r{round_}-{len(times[name])}-{uuid.uuid4().hex[:6]}.zarr"
             config = folder / f"{prefix}.yaml"
             job = {
@@ -104,7 +176,7 @@ def main_(argv: list[str] | None = None) -> None:
                 "cluster": {"workers": 0},
             }
             config.write_text(yaml.safe_dump(job))
-            proxy = None if faults is None else FaultProxy(moto, Faults(**faults, seed=round_))
+            proxy = None if faults is None else proxies[name](moto, Faults(**faults, seed=round_))
             if proxy is not None:
                 proxy.__enter__()
             env = os.environ | {"AWS_ENDPOINT_URL": moto if proxy is None else proxy.endpoint}
@@ -115,17 +187,23 @@ def main_(argv: list[str] | None = None) -> None:
             times[name].append(time.perf_counter() - start)
             if proxy is not None:
                 proxy.__exit__(None, None, None)
+                if name == "proxy":
+                    requests.append(proxy.faults.requests)
             stored = _objects(moto, bucket, prefix)
             if reference is None:
                 reference = stored
             assert stored == reference, f"{name}: bytes differ from the direct run"
     direct = statistics.median(times["direct"])
     print(f"\n{args.resolution}^2 job, tile 16, into moto; {args.repeats} rounds, medians:")
-    print(f"  (a `dpfractal run` process each; CPU: {_cpu()})")
+    print(f"  (a `dpfractal run` process each; moto {args.moto}; CPU: {_cpu()})")
     for name, values in times.items():
         median = statistics.median(values)
         print(f"  {name:26s} {median:6.2f} s   x{median / direct:5.2f}")
-    server.stop()
+    if requests and "proxy" in times:
+        n = statistics.median(requests)
+        extra = (statistics.median(times["proxy"]) - direct) / n * 1e3
+        print(f"  the fault-free proxy run: {n:.0f} requests, {extra:+.2f} ms each")
+    moto_server.close()
 
 
 def _cpu() -> str:

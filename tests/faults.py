@@ -80,6 +80,11 @@ class Faults:
             self._outage = (self._requests + after, seconds)
             self.outage_until = 0.0
 
+    @property
+    def requests(self) -> int:
+        """How many requests the proxy has drawn faults for."""
+        return self._requests
+
     def draw(self, method: str, path: str) -> tuple[str | None, float]:
         """The fault (if any) for one request, and how long it waits first (a latency spike),
         both drawn from the seeded generator at once, under the lock."""
