@@ -1,8 +1,7 @@
 """A fault-injecting HTTP proxy on 127.0.0.1, between dpfractal and the S3 server (moto).
 
-Every request is forwarded to the server as it came (HTTP/1.1 keep-alive towards the client; an
-upstream connection is kept for the next request when the server keeps it open, which moto's
-werkzeug never does), unless the proxy's `Faults` say otherwise:
+Every request is forwarded to the server as it came (HTTP/1.1 keep-alive towards the client, and
+towards the server where it keeps a connection open), unless the proxy's `Faults` say otherwise:
 
 - `slowdown`: answer 503 SlowDown (S3's throttling reply) without forwarding;
 - `reset`: forward, then send the response's headers and half its body and reset the
@@ -15,16 +14,17 @@ werkzeug never does), unless the proxy's `Faults` say otherwise:
 Each fault hits a request with its own probability, drawn from a seeded generator, and is
 counted (`counts`), so a test can assert that the faults it asked for really happened.
 
-The proxy is one asyncio event loop on a thread of its own: it parses only the request line and
-the headers that frame a message, relays bodies as they come, and keeps no thread per
-connection, so that a fault-free run through it costs little more than a direct one
-(scripts/bench_faults.py measures it). Every wait is bounded, and leaving the context manager
-stops the loop and closes every connection.
+The proxy is one asyncio event loop on a thread of its own, with no thread per connection: it
+parses only the start line and the headers that frame a message, sends each message's head and
+body in one write, and opens the next request's server connection ahead (moto closes each after
+one answer). scripts/bench_faults.py measures what it costs. Every wait is bounded (IDLE_S,
+UPSTREAM_S, HOLD_S), and leaving the context manager stops the loop and closes every connection.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import random
 import socket
 import struct
@@ -49,7 +49,6 @@ _SLOWDOWN_HEAD = (
 IDLE_S = 120.0
 UPSTREAM_S = 30.0
 HOLD_S = 300.0
-_PIECE = 1 << 16
 
 
 @dataclass
@@ -113,60 +112,52 @@ class Faults:
 
 @dataclass(frozen=True)
 class _Head:
-    """A message's start line and headers, as sent, with what frames its body."""
+    """A message's start line and headers, as they came, with what frames its body."""
 
-    raw: bytes
-    start: list[bytes]  # request: method, target, version; response: version, status, reason
+    lines: list[bytes]  # the start line, then one line a header
     length: int | None  # Content-Length, or None
     chunked: bool
     close: bool  # "Connection: close"
     expect_continue: bool
 
+    def without(self, *names: bytes) -> bytes:
+        """The head as it came, less the named headers (lower case), up to its blank line."""
+        kept = [line for line in self.lines[1:] if _name(line) not in names]
+        return b"\r\n".join([self.lines[0], *kept, b"", b""])
+
+
+def _name(line: bytes) -> bytes:
+    return line.partition(b":")[0].strip().lower()
+
 
 def _parse(raw: bytes) -> _Head:
     lines = raw.split(b"\r\n")
-    length, chunked, close, expect = None, False, False, False
-    for line in lines[1:]:
-        name, _, value = line.partition(b":")
-        name = name.strip().lower()
-        if name == b"content-length":
-            length = int(value)
-        elif name == b"transfer-encoding":
-            chunked = b"chunked" in value.lower()
-        elif name == b"connection":
-            close = b"close" in value.lower()
-        elif name == b"expect":
-            expect = b"100-continue" in value.lower()
-    return _Head(raw, lines[0].split(b" ", 2), length, chunked, close, expect)
+    values = {_name(line): line.partition(b":")[2].strip().lower() for line in lines[1:]}
+    length = values.get(b"content-length")
+    return _Head(
+        lines,
+        None if length is None else int(length),
+        b"chunked" in values.get(b"transfer-encoding", b""),
+        b"close" in values.get(b"connection", b""),
+        b"100-continue" in values.get(b"expect", b""),
+    )
 
 
-def _without(head: _Head, *names: bytes) -> bytes:
-    """The head's bytes, less the named headers (lower case)."""
-    lines = head.raw.split(b"\r\n")
-    kept = [lines[0]]
-    kept += [line for line in lines[1:] if line.partition(b":")[0].strip().lower() not in names]
-    return b"\r\n".join(kept)
-
-
-async def _body(reader: asyncio.StreamReader, head: _Head, has_body: bool) -> list[bytes]:
-    """A message's body as it came on the wire (chunked framing kept), in pieces."""
-    if not has_body:
-        return []
-    if head.chunked:
-        pieces = []
-        while True:
-            line = await reader.readuntil(b"\r\n")
-            pieces.append(line)
-            size = int(line.split(b";", 1)[0], 16)
-            if size == 0:  # trailers, then an empty line
-                while (line := await reader.readuntil(b"\r\n")) != b"\r\n":
-                    pieces.append(line)
-                pieces.append(line)
-                return pieces
-            pieces.append(await reader.readexactly(size + 2))
-    if head.length is None:
-        return [await reader.read()]  # a response framed by the end of its connection
-    return [await reader.readexactly(head.length)] if head.length else []
+async def _body(reader: asyncio.StreamReader, head: _Head, has_body: bool) -> bytes:
+    """A message's body as it came on the wire (chunked framing kept)."""
+    if not has_body or head.length == 0:
+        return b""
+    if head.length is not None:
+        return await reader.readexactly(head.length)
+    if not head.chunked:
+        return await reader.read()  # a response framed by the end of its connection
+    body = bytearray()
+    while size := int((line := await reader.readuntil(b"\r\n")).split(b";", 1)[0], 16):
+        body += line + await reader.readexactly(size + 2)
+    body += line
+    while (line := await reader.readuntil(b"\r\n")) != b"\r\n":  # trailers, a blank line
+        body += line
+    return bytes(body + line)
 
 
 def _reset(writer: asyncio.StreamWriter) -> None:
@@ -175,6 +166,10 @@ def _reset(writer: asyncio.StreamWriter) -> None:
         socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0)
     )
     writer.transport.abort()
+
+
+_Connection = tuple[asyncio.StreamReader, asyncio.StreamWriter]
+_ERRORS = (OSError, EOFError, ValueError, TimeoutError, asyncio.LimitOverrunError)
 
 
 class FaultProxy:
@@ -190,6 +185,7 @@ class FaultProxy:
         self._loop = asyncio.new_event_loop()
         self._thread = threading.Thread(target=self._loop.run_forever, daemon=True)
         self._connections: set[asyncio.Task[None]] = set()
+        self._spare: asyncio.Task[_Connection] | None = None
 
     @property
     def faults(self) -> Faults:
@@ -217,12 +213,26 @@ class FaultProxy:
     async def _start(self) -> None:
         # asyncio sets TCP_NODELAY on every TCP connection it makes or accepts.
         self._server = await asyncio.start_server(self._serve, sock=self._listener)
+        self._open_spare()
 
     async def _stop(self) -> None:
         self._server.close()
         for connection in self._connections:
             connection.cancel()  # held ones included: their clients see the connection close
         await asyncio.gather(*self._connections, return_exceptions=True)
+        if (spare := self._take_spare()) is not None:
+            with contextlib.suppress(*_ERRORS, asyncio.CancelledError):
+                (await spare)[1].close()
+
+    def _open_spare(self) -> None:
+        """Open the next request's server connection now, off its path (moto answers one
+        request a connection)."""
+        if self._spare is None:
+            self._spare = asyncio.ensure_future(asyncio.open_connection(*self._upstream))
+
+    def _take_spare(self) -> asyncio.Task[_Connection] | None:
+        spare, self._spare = self._spare, None
+        return spare
 
     async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         """One client connection: its requests, one after another, until it or a fault ends."""
@@ -231,13 +241,12 @@ class FaultProxy:
         self._connections.add(task)
         kept: _Connection | None = None
         try:
-            while True:
+            go_on = True
+            while go_on:
                 async with asyncio.timeout(IDLE_S):
                     raw = await reader.readuntil(b"\r\n\r\n")
                 go_on, kept = await self._request(_parse(raw[:-4]), reader, writer, kept)
-                if not go_on:
-                    return
-        except (OSError, EOFError, ValueError, TimeoutError, asyncio.LimitOverrunError):
+        except _ERRORS:
             pass  # the client went away, or sent what the proxy does not read
         finally:
             self._connections.discard(task)
@@ -254,9 +263,9 @@ class FaultProxy:
     ) -> tuple[bool, _Connection | None]:
         """Answer one request, faults applied; whether the connection goes on, and the server
         connection kept for the next request."""
-        method = head.start[0].decode("latin-1")
+        method = head.lines[0].split(b" ", 1)[0].decode("latin-1")
         faults = self._faults
-        fault, wait_s = faults.draw(method, head.start[1].decode("latin-1"))
+        fault, wait_s = faults.draw(method, head.lines[0].split(b" ")[1].decode("latin-1"))
         if fault is not None:
             faults.count(fault)
         if fault == "outage":
@@ -272,8 +281,7 @@ class FaultProxy:
             return not head.close, kept
         if fault == "latency":
             await asyncio.sleep(wait_s)
-        request = _without(head, b"connection", b"expect") + b"\r\n\r\n" + b"".join(body)
-        answer, kept = await self._forward(request, method, kept)
+        answer, kept = await self._forward(head.without(b"connection", b"expect") + body, kept)
         if answer is None or fault == "ambiguous_put":
             # The server has the write (or never answered); the client hears nothing until it
             # gives up and closes the connection.
@@ -281,10 +289,9 @@ class FaultProxy:
                 await reader.read()
             return False, kept
         response, data = answer
-        out = _without(response, b"connection")
+        out = response.without(b"connection")
         if response.length is None and not response.chunked and data:
-            out += b"\r\nContent-Length: %d" % len(data)  # it was framed by the close
-        out += b"\r\n\r\n"
+            out = out[:-2] + b"Content-Length: %d\r\n\r\n" % len(data)  # framed by the close
         if fault == "reset" and method != "HEAD":
             writer.write(out + data[: len(data) // 2])
             await writer.drain()
@@ -292,36 +299,35 @@ class FaultProxy:
             return False, kept
         writer.write(out + data)  # one write: the head and body leave together
         await writer.drain()
+        self._open_spare()
         return not head.close, kept
 
     async def _forward(
-        self, request: bytes, method: str, kept: _Connection | None
+        self, request: bytes, kept: _Connection | None
     ) -> tuple[tuple[_Head, bytes] | None, _Connection | None]:
         """One exchange with the server: its response (None if there was none), and the
-        connection if the server keeps it open."""
-        for reused in (True, False) if kept is not None else (False,):
+        connection if the server keeps it open. A connection kept or opened ahead may have been
+        closed by the server meanwhile: then once more, on a new one."""
+        method = request.split(b" ", 1)[0]
+        ahead = kept is not None or self._spare is not None
+        for fresh in (False, True) if ahead else (True,):
             try:
                 async with asyncio.timeout(UPSTREAM_S):
-                    if not reused:
-                        kept = await asyncio.open_connection(*self._upstream)
-                    assert kept is not None
+                    if kept is None:
+                        spare = None if fresh else self._take_spare()
+                        kept = await (spare or asyncio.open_connection(*self._upstream))
                     kept[1].write(request)
-                    raw = await kept[0].readuntil(b"\r\n\r\n")
-                    head = _parse(raw[:-4])
-                    status = int(head.start[1])
-                    framed = head.length is not None or head.chunked
-                    has_body = method != "HEAD" and status >= 200 and status not in (204, 304)
-                    data = b"".join(await _body(kept[0], head, has_body))
-            except (OSError, EOFError, ValueError, TimeoutError, asyncio.LimitOverrunError):
+                    head = _parse((await kept[0].readuntil(b"\r\n\r\n"))[:-4])
+                    status = int(head.lines[0].split(b" ", 2)[1])
+                    has_body = method != b"HEAD" and status >= 200 and status not in (204, 304)
+                    data = await _body(kept[0], head, has_body)
+            except _ERRORS:
                 if kept is not None:
                     kept[1].close()
                 kept = None
-                continue  # a kept connection the server had closed: once more on a new one
-            if head.close or (has_body and not framed):
+                continue
+            if head.close or (has_body and head.length is None and not head.chunked):
                 kept[1].close()
                 kept = None
             return (head, data), kept
         return None, None
-
-
-_Connection = tuple[asyncio.StreamReader, asyncio.StreamWriter]
