@@ -14,16 +14,16 @@ towards the server where it keeps a connection open), unless the proxy's `Faults
 Each fault hits a request with its own probability, drawn from a seeded generator, and is
 counted (`counts`), so a test can assert that the faults it asked for really happened.
 
-The proxy is one asyncio event loop on a thread of its own, with no thread per connection: it
-parses only the start line and the headers that frame a message, sends each message's head and
-body in one write, and opens the next request's server connection ahead (moto closes each after
-one answer). scripts/bench_faults.py measures what it costs. Every wait is bounded (IDLE_S,
-UPSTREAM_S, HOLD_S), and leaving the context manager stops the loop and closes every connection.
+The proxy is lean, so that a run through it costs little more than a direct one
+(scripts/bench_faults.py measures it): a thread per client connection on plain blocking sockets,
+it parses only the start line and the headers that frame a message, sends each message's head
+and body in one write, and opens the next request's server connection ahead (moto closes each
+after one answer). Every socket has a timeout (IDLE_S, UPSTREAM_S, HOLD_S), and leaving the
+context manager shuts every connection, which ends every thread.
 """
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import random
 import socket
@@ -31,8 +31,11 @@ import struct
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from urllib.parse import urlsplit
+
+from http_messages import Head, Wire, parse_head, read_body
 
 __all__ = ["FaultProxy", "Faults"]
 
@@ -49,6 +52,7 @@ _SLOWDOWN_HEAD = (
 IDLE_S = 120.0
 UPSTREAM_S = 30.0
 HOLD_S = 300.0
+_ACCEPT_S = 0.5  # how soon the accepting thread sees that the proxy stops
 
 
 @dataclass
@@ -110,66 +114,20 @@ class Faults:
             self.counts[name] += 1
 
 
-@dataclass(frozen=True)
-class _Head:
-    """A message's start line and headers, as they came, with what frames its body."""
-
-    lines: list[bytes]  # the start line, then one line a header
-    length: int | None  # Content-Length, or None
-    chunked: bool
-    close: bool  # "Connection: close"
-    expect_continue: bool
-
-    def without(self, *names: bytes) -> bytes:
-        """The head as it came, less the named headers (lower case), up to its blank line."""
-        kept = [line for line in self.lines[1:] if _name(line) not in names]
-        return b"\r\n".join([self.lines[0], *kept, b"", b""])
+def _reset(sock: socket.socket) -> None:
+    # SO_LINGER 0: close() sends RST at once, as a dropped connection does.
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+    sock.close()
 
 
-def _name(line: bytes) -> bytes:
-    return line.partition(b":")[0].strip().lower()
+def _nodelay(sock: socket.socket, timeout: float) -> socket.socket:
+    # No Nagle: a small message would wait on the peer's delayed ACK (tens of ms).
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    sock.settimeout(timeout)
+    return sock
 
 
-def _parse(raw: bytes) -> _Head:
-    lines = raw.split(b"\r\n")
-    values = {_name(line): line.partition(b":")[2].strip().lower() for line in lines[1:]}
-    length = values.get(b"content-length")
-    return _Head(
-        lines,
-        None if length is None else int(length),
-        b"chunked" in values.get(b"transfer-encoding", b""),
-        b"close" in values.get(b"connection", b""),
-        b"100-continue" in values.get(b"expect", b""),
-    )
-
-
-async def _body(reader: asyncio.StreamReader, head: _Head, has_body: bool) -> bytes:
-    """A message's body as it came on the wire (chunked framing kept)."""
-    if not has_body or head.length == 0:
-        return b""
-    if head.length is not None:
-        return await reader.readexactly(head.length)
-    if not head.chunked:
-        return await reader.read()  # a response framed by the end of its connection
-    body = bytearray()
-    while size := int((line := await reader.readuntil(b"\r\n")).split(b";", 1)[0], 16):
-        body += line + await reader.readexactly(size + 2)
-    body += line
-    while (line := await reader.readuntil(b"\r\n")) != b"\r\n":  # trailers, a blank line
-        body += line
-    return bytes(body + line)
-
-
-def _reset(writer: asyncio.StreamWriter) -> None:
-    # SO_LINGER 0: closing sends RST at once, as a dropped connection does.
-    writer.get_extra_info("socket").setsockopt(
-        socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0)
-    )
-    writer.transport.abort()
-
-
-_Connection = tuple[asyncio.StreamReader, asyncio.StreamWriter]
-_ERRORS = (OSError, EOFError, ValueError, TimeoutError, asyncio.LimitOverrunError)
+_ERRORS = (OSError, EOFError, ValueError)  # socket.timeout is an OSError
 
 
 class FaultProxy:
@@ -180,12 +138,14 @@ class FaultProxy:
         self._upstream = (parts.hostname or "127.0.0.1", parts.port or 80)
         self._faults = faults or Faults()
         self._listener = socket.create_server(("127.0.0.1", 0))
+        self._listener.settimeout(_ACCEPT_S)
         host, port = self._listener.getsockname()[:2]
         self.endpoint = f"http://{host}:{port}"
-        self._loop = asyncio.new_event_loop()
-        self._thread = threading.Thread(target=self._loop.run_forever, daemon=True)
-        self._connections: set[asyncio.Task[None]] = set()
-        self._spare: asyncio.Task[_Connection] | None = None
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._open: set[socket.socket] = set()  # client connections, to end on exit
+        self._threads: list[threading.Thread] = []
+        self._spare: socket.socket | None = None
 
     @property
     def faults(self) -> Faults:
@@ -197,137 +157,140 @@ class FaultProxy:
         self._faults = faults
 
     def __enter__(self) -> FaultProxy:
-        self._thread.start()
-        asyncio.run_coroutine_threadsafe(self._start(), self._loop).result(timeout=10)
+        self._open_spare()
+        self._start(self._accept)
         return self
 
     def __exit__(self, *exc: object) -> None:
-        try:
-            asyncio.run_coroutine_threadsafe(self._stop(), self._loop).result(timeout=10)
-        finally:
-            self._loop.call_soon_threadsafe(self._loop.stop)
-            self._thread.join(timeout=10)
-            if not self._thread.is_alive():
-                self._loop.close()
+        self._stopping.set()
+        with self._lock:
+            ending, self._open, self._spare = [*self._open, self._spare], set(), None
+        for sock in ending:
+            if sock is not None:
+                with contextlib.suppress(OSError):
+                    sock.shutdown(socket.SHUT_RDWR)  # wakes a thread waiting on it
+                sock.close()
+        deadline = time.monotonic() + _ACCEPT_S + 5  # one waiting on the server: UPSTREAM_S
+        for thread in list(self._threads):
+            thread.join(timeout=max(0.0, deadline - time.monotonic()))
+        self._listener.close()
 
-    async def _start(self) -> None:
-        # asyncio sets TCP_NODELAY on every TCP connection it makes or accepts.
-        self._server = await asyncio.start_server(self._serve, sock=self._listener)
-        self._open_spare()
+    def _start(self, target: Callable[..., None], *args: object) -> None:
+        thread = threading.Thread(target=target, args=args, daemon=True)
+        self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+        thread.start()
 
-    async def _stop(self) -> None:
-        self._server.close()
-        for connection in self._connections:
-            connection.cancel()  # held ones included: their clients see the connection close
-        await asyncio.gather(*self._connections, return_exceptions=True)
-        if (spare := self._take_spare()) is not None:
-            with contextlib.suppress(*_ERRORS, asyncio.CancelledError):
-                (await spare)[1].close()
+    def _accept(self) -> None:
+        while not self._stopping.is_set():
+            try:
+                client, _ = self._listener.accept()
+            except TimeoutError:
+                continue
+            with self._lock:
+                self._open.add(_nodelay(client, IDLE_S))
+            self._start(self._serve, client)
 
     def _open_spare(self) -> None:
         """Open the next request's server connection now, off its path (moto answers one
         request a connection)."""
-        if self._spare is None:
-            self._spare = asyncio.ensure_future(asyncio.open_connection(*self._upstream))
+        with self._lock:
+            if self._spare is not None or self._stopping.is_set():
+                return
+        try:
+            spare = _nodelay(socket.create_connection(self._upstream, UPSTREAM_S), UPSTREAM_S)
+        except OSError:
+            return
+        with self._lock:
+            if self._spare is None and not self._stopping.is_set():
+                self._spare, spare = spare, None
+        if spare is not None:
+            spare.close()
 
-    def _take_spare(self) -> asyncio.Task[_Connection] | None:
-        spare, self._spare = self._spare, None
-        return spare
-
-    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+    def _serve(self, client: socket.socket) -> None:
         """One client connection: its requests, one after another, until it or a fault ends."""
-        task = asyncio.current_task()
-        assert task is not None
-        self._connections.add(task)
-        kept: _Connection | None = None
+        wire, kept = Wire(client), None
         try:
             go_on = True
-            while go_on:
-                async with asyncio.timeout(IDLE_S):
-                    raw = await reader.readuntil(b"\r\n\r\n")
-                go_on, kept = await self._request(_parse(raw[:-4]), reader, writer, kept)
+            while go_on and not self._stopping.is_set():
+                go_on, kept = self._request(parse_head(wire.until(b"\r\n\r\n")), wire, kept)
         except _ERRORS:
             pass  # the client went away, or sent what the proxy does not read
         finally:
-            self._connections.discard(task)
+            with self._lock:
+                self._open.discard(client)
+            client.close()
             if kept is not None:
-                kept[1].close()
-            writer.close()
+                kept.sock.close()
 
-    async def _request(
-        self,
-        head: _Head,
-        reader: asyncio.StreamReader,
-        writer: asyncio.StreamWriter,
-        kept: _Connection | None,
-    ) -> tuple[bool, _Connection | None]:
+    def _request(self, head: Head, wire: Wire, kept: Wire | None) -> tuple[bool, Wire | None]:
         """Answer one request, faults applied; whether the connection goes on, and the server
         connection kept for the next request."""
-        method = head.lines[0].split(b" ", 1)[0].decode("latin-1")
+        client = wire.sock
+        method, target = head.lines[0].decode("latin-1").split(" ")[:2]
         faults = self._faults
-        fault, wait_s = faults.draw(method, head.lines[0].split(b" ")[1].decode("latin-1"))
+        fault, wait_s = faults.draw(method, target)
         if fault is not None:
             faults.count(fault)
         if fault == "outage":
-            _reset(writer)
+            _reset(client)
             return False, kept
         if head.expect_continue:
-            writer.write(b"HTTP/1.1 100 Continue\r\n\r\n")
-        async with asyncio.timeout(UPSTREAM_S):
-            body = await _body(reader, head, head.chunked or head.length is not None)
+            client.sendall(b"HTTP/1.1 100 Continue\r\n\r\n")
+        body = read_body(wire, head, head.chunked or head.length is not None)
         if fault == "slowdown":
-            writer.write(_SLOWDOWN_HEAD + _SLOWDOWN)
-            await writer.drain()
+            client.sendall(_SLOWDOWN_HEAD + _SLOWDOWN)
             return not head.close, kept
         if fault == "latency":
-            await asyncio.sleep(wait_s)
-        answer, kept = await self._forward(head.without(b"connection", b"expect") + body, kept)
+            self._stopping.wait(wait_s)
+        request = head.without(b"connection", b"expect") + body
+        answer, kept = self._forward(request, method, kept)
         if answer is None or fault == "ambiguous_put":
             # The server has the write (or never answered); the client hears nothing until it
-            # gives up and closes the connection.
-            async with asyncio.timeout(HOLD_S):
-                await reader.read()
+            # gives up and closes the connection (or the proxy stops).
+            client.settimeout(HOLD_S)
+            wire.rest()
             return False, kept
         response, data = answer
         out = response.without(b"connection")
         if response.length is None and not response.chunked and data:
             out = out[:-2] + b"Content-Length: %d\r\n\r\n" % len(data)  # framed by the close
         if fault == "reset" and method != "HEAD":
-            writer.write(out + data[: len(data) // 2])
-            await writer.drain()
-            _reset(writer)
+            client.sendall(out + data[: len(data) // 2])
+            _reset(client)
             return False, kept
-        writer.write(out + data)  # one write: the head and body leave together
-        await writer.drain()
-        self._open_spare()
+        client.sendall(out + data)  # one write: the head and body leave together
+        if kept is None:
+            self._open_spare()
         return not head.close, kept
 
-    async def _forward(
-        self, request: bytes, kept: _Connection | None
-    ) -> tuple[tuple[_Head, bytes] | None, _Connection | None]:
+    def _forward(
+        self, request: bytes, method: str, kept: Wire | None
+    ) -> tuple[tuple[Head, bytes] | None, Wire | None]:
         """One exchange with the server: its response (None if there was none), and the
         connection if the server keeps it open. A connection kept or opened ahead may have been
         closed by the server meanwhile: then once more, on a new one."""
-        method = request.split(b" ", 1)[0]
-        ahead = kept is not None or self._spare is not None
-        for fresh in (False, True) if ahead else (True,):
+        if kept is None:
+            with self._lock:
+                spare, self._spare = self._spare, None
+            kept = None if spare is None else Wire(spare)
+        for fresh in (False, True) if kept is not None else (True,):
             try:
-                async with asyncio.timeout(UPSTREAM_S):
-                    if kept is None:
-                        spare = None if fresh else self._take_spare()
-                        kept = await (spare or asyncio.open_connection(*self._upstream))
-                    kept[1].write(request)
-                    head = _parse((await kept[0].readuntil(b"\r\n\r\n"))[:-4])
-                    status = int(head.lines[0].split(b" ", 2)[1])
-                    has_body = method != b"HEAD" and status >= 200 and status not in (204, 304)
-                    data = await _body(kept[0], head, has_body)
+                if fresh:
+                    sock = socket.create_connection(self._upstream, UPSTREAM_S)
+                    kept = Wire(_nodelay(sock, UPSTREAM_S))
+                assert kept is not None
+                kept.sock.sendall(request)
+                head = parse_head(kept.until(b"\r\n\r\n"))
+                status = int(head.lines[0].split(b" ", 2)[1])
+                has_body = method != "HEAD" and status >= 200 and status not in (204, 304)
+                data = read_body(kept, head, has_body)
             except _ERRORS:
                 if kept is not None:
-                    kept[1].close()
+                    kept.sock.close()
                 kept = None
                 continue
             if head.close or (has_body and head.length is None and not head.chunked):
-                kept[1].close()
+                kept.sock.close()
                 kept = None
             return (head, data), kept
         return None, None
