@@ -9,6 +9,7 @@ import os
 import random
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -21,6 +22,7 @@ import pytest
 import yaml
 from conftest import S3, chunk_bytes, tiny_config, wait_for
 from faults import FaultProxy, Faults
+from http_messages import Wire, parse_head, read_body
 
 from pipeline.cli import main
 from pipeline.pictures import open_map
@@ -153,6 +155,30 @@ def test_storage_errors_read_as_one_line_and_only_passing_failures_are_retried()
     assert len({round(w, 6) for w in waits}) > 6  # jittered, not a fixed ladder
     with pytest.raises(ValueError, match="store_options.retry_timeout"):
         RetryPolicy.from_options({"retry_timeout": "soon"})
+
+
+def test_the_proxy_reads_each_body_as_it_is_framed_chunked_by_length_or_by_the_close() -> None:
+    chunked = b"4\r\nWiki\r\n5;x=1\r\npedia\r\n0\r\nTrailer: t\r\n\r\n"
+    messages = [
+        (b"HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n", chunked),
+        (b"HTTP/1.1 200 OK\r\nContent-Length: 5\r\n\r\n", b"hello"),
+        (b"HTTP/1.0 200 OK\r\nServer: old\r\n\r\n", b"until the connection ends"),
+    ]
+    left, right = socket.socketpair()
+    with left, right:
+        right.settimeout(5)
+        left.sendall(b"".join(head + body for head, body in messages))
+        left.shutdown(socket.SHUT_WR)
+        wire = Wire(right)
+        heads = []
+        for _, body in messages:
+            heads.append(parse_head(wire.until(b"\r\n\r\n")))
+            assert read_body(wire, heads[-1], has_body=True) == body
+    assert heads[0].chunked and heads[0].close and heads[1].length == 5
+    assert (
+        heads[0].without(b"connection") == b"HTTP/1.1 200 OK\r\nTransfer-Encoding: chunked\r\n\r\n"
+    )
+    assert heads[2].without() == messages[2][0]
 
 
 FAKETIME = shutil.which("faketime")
