@@ -1,14 +1,15 @@
 """What the fault-injecting proxy (tests/faults.py) costs, and what each fault costs a run.
 
 A 128 x 128 job (tile 16) into a real S3-compatible server (moto) on 127.0.0.1: direct, through
-the proxy with no faults, then through it with each fault of the tests, in alternation over
-`--repeats` rounds so that the machine's drift hits every variant alike. Prints the median
+the proxy with no faults, then through it with each fault of the tests, over `--repeats` rounds
+in alternating order so that the machine's drift hits every variant alike. Prints the median
 wall time of each and its ratio to the direct run, and checks every store's bytes against the
-direct one's. Each run is a `dpfractal run` process of its own, so that the proxy and the
-S3 server (threads of this process) do not share an interpreter lock with the driver. The
-rounds alternate their order (direct first, then last), and the requests the proxy forwarded in a
-fault-free run are counted, so that its cost also reads per request. `--against REV` adds the
-proxy of another git revision (its tests/faults.py), fault-free, to the same rounds.
+direct one's. Each run is a `dpfractal run` process of its own, and moto by default another
+(`--moto in-process` puts it in this one, as the tests have it), so that the proxy, a thread of
+this process, shares an interpreter lock with neither. For a fault-free proxy run it also prints
+the requests forwarded, the cost a request, and this process's CPU time a request (the proxy's
+own, when moto has a process of its own). `--against REV` adds the proxy of a git revision (its
+tests/faults.py), fault-free, to the same rounds.
 
     .venv/bin/python scripts/bench_faults.py --repeats 3
     .venv/bin/python scripts/bench_faults.py --repeats 5 --variants direct,proxy --against be669d2
@@ -20,6 +21,7 @@ import argparse
 import importlib.util
 import logging
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -157,6 +159,8 @@ def main_(argv: list[str] | None = None) -> None:
     times: dict[str, list[float]] = {name: [] for name in variants}
     reference: dict[str, bytes] | None = None
     requests: list[int] = []
+    # Fault-free proxies: this process's CPU time (user, system) a request, in ms.
+    cpu: dict[str, list[tuple[float, float]]] = {n: [] for n, f in variants.items() if f == {}}
     for round_ in range(args.repeats):
         order = list(variants.items())
         for name, faults in order if round_ % 2 == 0 else order[::-1]:
@@ -180,15 +184,21 @@ def main_(argv: list[str] | None = None) -> None:
             if proxy is not None:
                 proxy.__enter__()
             env = os.environ | {"AWS_ENDPOINT_URL": moto if proxy is None else proxy.endpoint}
+            before = resource.getrusage(resource.RUSAGE_SELF)
             start = time.perf_counter()
             subprocess.run(
                 [str(DPFRACTAL), "run", str(config)], env=env, stdout=subprocess.DEVNULL, check=True
             )
             times[name].append(time.perf_counter() - start)
+            after = resource.getrusage(resource.RUSAGE_SELF)
             if proxy is not None:
                 proxy.__exit__(None, None, None)
                 if name == "proxy":
                     requests.append(proxy.faults.requests)
+                if name in cpu:
+                    n = proxy.faults.requests / 1e3
+                    user = (after.ru_utime - before.ru_utime) / n
+                    cpu[name].append((user, (after.ru_stime - before.ru_stime) / n))
             stored = _objects(moto, bucket, prefix)
             if reference is None:
                 reference = stored
@@ -203,6 +213,10 @@ def main_(argv: list[str] | None = None) -> None:
         n = statistics.median(requests)
         extra = (statistics.median(times["proxy"]) - direct) / n * 1e3
         print(f"  the fault-free proxy run: {n:.0f} requests, {extra:+.2f} ms each")
+    where = "the proxy" if args.moto == "own-process" else "the proxy and moto"
+    for name, values in cpu.items():
+        user, system = (statistics.median(v) for v in zip(*values, strict=True))
+        print(f"  {name}: CPU of {where}, {user:.3f} ms user + {system:.3f} ms system a request")
     moto_server.close()
 
 
