@@ -164,12 +164,12 @@ class FaultProxy:
     def __exit__(self, *exc: object) -> None:
         self._stopping.set()
         with self._lock:
-            ending, self._open, self._spare = [*self._open, self._spare], set(), None
-        for sock in ending:
-            if sock is not None:
-                with contextlib.suppress(OSError):
-                    sock.shutdown(socket.SHUT_RDWR)  # wakes a thread waiting on it
-                sock.close()
+            ending, spare, self._spare = list(self._open), self._spare, None
+        for sock in ending:  # each thread closes its own, once woken
+            with contextlib.suppress(OSError):
+                sock.shutdown(socket.SHUT_RDWR)  # wakes a thread waiting on it
+        if spare is not None:
+            spare.close()
         deadline = time.monotonic() + _ACCEPT_S + 5  # one waiting on the server: UPSTREAM_S
         for thread in list(self._threads):
             thread.join(timeout=max(0.0, deadline - time.monotonic()))
