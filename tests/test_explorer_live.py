@@ -14,7 +14,7 @@ from conftest import tiny_config, wait_for
 import kernels
 from pipeline.config import load_job
 from pipeline.explorer.cache import LiveCache, cache_size, live_cache_path
-from pipeline.explorer.detail import paint_detail, plan_detail
+from pipeline.explorer.detail import Canvas, Detail, paint_detail, plan_detail
 from pipeline.explorer.link import parse_link
 from pipeline.explorer.live import LiveTiles, tile_times
 from pipeline.explorer.quadtree import PLANE, QUAD_CELLS, QuadTile, level_for, plan_view
@@ -64,14 +64,17 @@ def test_a_views_tiles_cover_it_nearest_the_centre_first() -> None:
     assert plan_view((4.0, 5.0), (4.0, 5.0), 3) == []  # off the plane
 
 
-def test_a_view_finer_than_the_map_wants_a_quarter_pass_then_the_full_one() -> None:
+def test_a_view_finer_than_the_map_wants_a_quarter_resolution_pass_then_the_full_one() -> None:
     stored = Window((-math.pi, math.pi), (-math.pi, math.pi))
     assert plan_detail(stored, 64, 64, stored, (128, 128)).passes == ()
     deep = Window((1.60, 1.62), (1.20, 1.22))
     detail = plan_detail(deep, 200, 200, stored, (128, 128))
     full = level_for(0.02 / 200)
-    assert detail.levels == [full - 1, full]
+    assert detail.levels == [full - 2, full]  # cells 4x a full cell's side: 1/16 of the work
     assert 2 * math.pi / (QUAD_CELLS << full) <= 0.02 / 200
+    # Just finer than the store: the first pass is the level between, never coarser than it.
+    cells = round((QUAD_CELLS << (full - 1)) / 1.5)  # stored cells 1.5x a level full-1 cell
+    assert plan_detail(deep, 200, 200, stored, (cells, cells)).levels == [full - 1, full]
     past = Window((3.0, 3.3), (0.0, 0.3))  # past the map's edge: detail although coarse
     assert plan_detail(past, 4, 4, Window((-1.0, 1.0), (-1.0, 1.0)), (400, 400)).passes
 
@@ -132,14 +135,13 @@ def test_a_live_tile_holds_flip_times_at_its_centres_bit_for_bit(job, client) ->
     a, b, c, d = tile.bounds()
     window = Window((a, b), (c, d))
     scale = ColourScale(span=(0.1, 2.0))
-    rgba = np.zeros((50, 50, 4), np.uint8)
-    detail = plan_detail(window, 50, 50, Window((-3.0, 3.0), (-3.0, 3.0)), (8, 8))
-    detail = type(detail)(((tile,),))
-    assert paint_detail(rgba, window, detail, live, scale) == (1, 1)
+    canvas = Canvas(np.zeros((50, 50, 4), np.uint8))
+    detail = Detail(((tile,),))
+    assert paint_detail(canvas, window, detail, live, scale) == (1, 1)
     x = a + 7.5 * (b - a) / 50
     y = c + 31.5 * (d - c) / 50
     cell = got[int((y - c) // tile.step), int((x - a) // tile.step)]
-    np.testing.assert_array_equal(rgba[31, 7], shade_times(np.array([cell]), scale)[0])
+    np.testing.assert_array_equal(canvas.rgba[31, 7], shade_times(np.array([cell]), scale)[0])
     live.close()
 
 
@@ -152,9 +154,13 @@ def test_tiles_no_page_wants_are_cancelled_and_a_shared_tile_is_computed_once(jo
     live.want("a", [], lambda: None)  # page a pans away: b still wants the first tile
     assert live.cancelled == len(far) - 1
     wait_for(lambda: live.get(far[0]) is not None, 120, "the shared tile")
-    wait_for(
-        lambda: client.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks)) == 0,
-        60,
-        "the scheduler to forget the cancelled tasks",
-    )
+    def held() -> dict[str, str]:
+        return client.run_on_scheduler(
+            lambda dask_scheduler: {str(k): t.state for k, t in dask_scheduler.tasks.items()}
+        )
+
+    try:
+        wait_for(lambda: not held(), 60, "the scheduler to forget the cancelled tasks")
+    except TimeoutError:
+        raise AssertionError(f"the scheduler still holds {held()}") from None
     live.close()

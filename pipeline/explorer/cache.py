@@ -64,6 +64,7 @@ class LiveCache:
         self.limit = limit
         self._lock = threading.Lock()
         self._writes = 0
+        self._levels: dict[int, tuple[zarr.Array, zarr.Array]] = {}
         import zarr  # here, so that `cache_size` (for `status`) does not load it
 
         group = zarr.open_group(str(path), mode="a")
@@ -74,8 +75,21 @@ class LiveCache:
             group = zarr.open_group(str(path), mode="a")
             group.attrs["result_hash"] = result_hash
         self.group = group
+        # The tiles with a done marker, listed once: `holds` is asked on the event loop, where
+        # no file is read. A marker may still fail its checksum; `read` says so.
+        self._present = {
+            QuadTile(int(mark.parents[3].name[1:]), int(mark.parent.name), int(mark.name))
+            for mark in path.glob("L*/check/c/*/*")
+        }
+
+    def holds(self, tile: QuadTile) -> bool:
+        """Whether the tile has its done marker here (no I/O)."""
+        return tile in self._present
 
     def _arrays(self, level: int, create: bool) -> tuple[zarr.Array, zarr.Array] | None:
+        opened = self._levels.get(level)
+        if opened is not None:
+            return opened
         name = f"L{level}"
         if name not in self.group:
             if not create:
@@ -94,7 +108,8 @@ class LiveCache:
                     "check", shape=(n, n), chunks=(1, 1), dtype="int64", fill_value=-1
                 )
         sub = self.group[name]
-        return sub["flip_time"], sub["check"]
+        opened = self._levels[level] = (sub["flip_time"], sub["check"])
+        return opened
 
     def _check_file(self, tile: QuadTile) -> Path:
         return self.path / f"L{tile.level}" / "check" / "c" / str(tile.row) / str(tile.col)
@@ -128,6 +143,7 @@ class LiveCache:
         cols = slice(tile.col * QUAD_CELLS, (tile.col + 1) * QUAD_CELLS)
         times[rows, cols] = values
         check[tile.row, tile.col] = _checksum(values)
+        self._present.add(tile)
         self._writes += 1
         if self._writes % 32 == 0:
             self.evict()
@@ -144,6 +160,7 @@ class LiveCache:
                 break
             level = mark.parents[3].name
             data = self.path / level / "flip_time" / "c" / mark.parent.name / mark.name
+            self._present.discard(QuadTile(int(level[1:]), int(mark.parent.name), int(mark.name)))
             for f in (mark, data):  # the marker first: a half-dropped tile reads as missing
                 try:
                     size -= f.stat().st_size

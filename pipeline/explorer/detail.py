@@ -1,11 +1,13 @@
 """What live detail a view needs, and painting what has arrived over the provisional picture.
 
 A view needs detail when the map's cells are larger than its pixels or the view reaches past
-the stored grid. It then wants two passes of quadtree tiles: a quarter pass (cells twice a
-pixel's side, a quarter of the work) when that is still finer than the store, then the full
-pass (cells no larger than a pixel). Each pixel shows the cell holding its centre, from the
-finest pass that has that tile, so a sampled pixel is the colour of `kernels.flip_times` at
-that cell's centre.
+the stored grid. It then wants two passes of quadtree tiles: a quarter-resolution pass (cells
+two quadtree levels coarser, up to four pixels on a side: a sixteenth of the work) when that is
+still finer than the store (else the level between, if that is), then the full pass (cells no
+larger than a pixel). Each pixel shows the cell holding its centre, from the finest pass that
+has that tile, so a sampled pixel is the colour of `kernels.flip_times` at that cell's centre.
+Tiles are painted as they arrive onto the page's `Canvas`, each pixel once per level, so a
+landing tile costs its own pixels, not a repaint of the view.
 """
 
 from __future__ import annotations
@@ -20,7 +22,17 @@ from pipeline.explorer.live import LiveTiles
 from pipeline.explorer.quadtree import QUAD_CELLS, QuadTile, level_for, plan_view
 from pipeline.pictures import ColourScale, Window, shade_times
 
-__all__ = ["Detail", "LiveCell", "find_live_cell", "paint_detail", "plan_detail"]
+__all__ = [
+    "COARSE_LEVELS",
+    "Canvas",
+    "Detail",
+    "LiveCell",
+    "find_live_cell",
+    "paint_detail",
+    "plan_detail",
+]
+
+COARSE_LEVELS = 2  # the first pass's cells: 2^2 = 4 times a full cell's side
 
 
 @dataclass(frozen=True)
@@ -72,8 +84,10 @@ def plan_detail(
         return Detail(())
     full = level_for(pixel)
     passes = []
-    if full > 0 and 2 * math.pi / (QUAD_CELLS << (full - 1)) < stored_step:
-        passes.append(tuple(plan_view(window.theta1, window.theta2, full - 1)))
+    for coarse in range(max(0, full - COARSE_LEVELS), full):
+        if 2 * math.pi / (QUAD_CELLS << coarse) < stored_step:  # finer than the store
+            passes.append(tuple(plan_view(window.theta1, window.theta2, coarse)))
+            break
     passes.append(tuple(plan_view(window.theta1, window.theta2, full)))
     return Detail(tuple(passes))
 
@@ -82,23 +96,38 @@ def _pixel_centres(low: float, high: float, n: int) -> npt.NDArray[np.float64]:
     return low + (np.arange(n) + 0.5) * ((high - low) / n)
 
 
+class Canvas:
+    """A view's picture as tiles land: RGBA rows bottom (low θ2) to top, the quadtree level
+    each pixel was painted from (-1: the provisional base), and the tiles painted so far."""
+
+    def __init__(self, base: npt.NDArray[np.uint8]) -> None:
+        self.rgba = base.copy()
+        self.level = np.full(base.shape[:2], -1, np.int16)
+        self.painted: set[QuadTile] = set()
+
+
 def paint_detail(
-    rgba: npt.NDArray[np.uint8],
+    canvas: Canvas,
     window: Window,
     detail: Detail,
     live: LiveTiles,
     scale: ColourScale,
 ) -> tuple[int, int]:
-    """Paint the arrived tiles over `rgba` (rows bottom, low θ2, to top); (arrived, wanted)."""
-    height, width = rgba.shape[:2]
+    """Paint the tiles that arrived since the last call; (arrived in all, wanted).
+
+    A pixel takes a tile's cell only if no finer tile painted it already, so the passes may
+    land in any order.
+    """
+    height, width = canvas.level.shape
     xs = _pixel_centres(*window.theta1, width)
     ys = _pixel_centres(*window.theta2, height)
-    arrived = 0
-    for tile in detail.tiles:  # coarse pass first: the full pass paints over it
+    for tile in detail.tiles:
+        if tile in canvas.painted:
+            continue
         values = live.get(tile)
         if values is None:
             continue
-        arrived += 1
+        canvas.painted.add(tile)
         a, b, c, d = tile.bounds()
         j0, j1 = np.searchsorted(xs, [a, b])
         i0, i1 = np.searchsorted(ys, [c, d])
@@ -106,8 +135,11 @@ def paint_detail(
             continue
         cols = np.clip(np.floor((xs[j0:j1] - a) / tile.step).astype(np.intp), 0, QUAD_CELLS - 1)
         rows = np.clip(np.floor((ys[i0:i1] - c) / tile.step).astype(np.intp), 0, QUAD_CELLS - 1)
-        rgba[i0:i1, j0:j1] = shade_times(values[np.ix_(rows, cols)], scale)
-    return arrived, len(detail.tiles)
+        coarser = canvas.level[i0:i1, j0:j1] < tile.level
+        block = canvas.rgba[i0:i1, j0:j1]
+        block[coarser] = shade_times(values[np.ix_(rows, cols)], scale)[coarser]
+        canvas.level[i0:i1, j0:j1][coarser] = tile.level
+    return len(canvas.painted), len(detail.tiles)
 
 
 def find_live_cell(

@@ -1,8 +1,8 @@
 """One page's live detail: the provisional picture of its view and the tiles painted over it.
 
 The page draws the stored map first (upsampled where the view is finer than its cells: the
-provisional picture), asks the server's `LiveTiles` for the view's quadtree tiles, and repaints
-the same base with whatever has arrived each time a tile lands, without touching the store.
+provisional picture), asks the server's `LiveTiles` for the view's quadtree tiles, and paints
+each tile onto that picture as it lands (the view's `Canvas`), without touching the store.
 """
 
 from __future__ import annotations
@@ -14,7 +14,14 @@ import numpy as np
 import numpy.typing as npt
 
 import kernels
-from pipeline.explorer.detail import Detail, LiveCell, find_live_cell, paint_detail, plan_detail
+from pipeline.explorer.detail import (
+    Canvas,
+    Detail,
+    LiveCell,
+    find_live_cell,
+    paint_detail,
+    plan_detail,
+)
 from pipeline.explorer.live import LiveTiles
 from pipeline.explorer.view import Cell
 from pipeline.pictures import ColourScale, MapInfo, Window
@@ -31,9 +38,10 @@ class DetailOverlay:
         self.page = page
         self.detail = Detail(())
         self.window: Window | None = None
-        self._base: npt.NDArray[np.uint8] | None = None
+        self._canvas: Canvas | None = None
         self._scale: ColourScale | None = None
         self._since = time.perf_counter()
+        self._first: float | None = None  # seconds to the first pass's last tile
         self._lock = threading.Lock()
 
     def start(
@@ -47,35 +55,41 @@ class DetailOverlay:
         height, width = base.shape[:2]
         detail = plan_detail(window, width, height, self.info.extent, self.info.shape)
         with self._lock:
-            self.window, self.detail, self._base, self._scale = window, detail, base, scale
-            self._since = time.perf_counter()
+            self.window, self.detail, self._scale = window, detail, scale
+            self._canvas = Canvas(base)
+            self._since, self._first = time.perf_counter(), None
         self.live.want(self.page, detail.tiles, notify)
         return self.paint()[0]
 
     def paint(self) -> tuple[npt.NDArray[np.uint8], str]:
         """The view's picture with every arrived tile, and a line saying how far it has got."""
         with self._lock:
-            window, detail, base, scale = self.window, self.detail, self._base, self._scale
-            since = self._since
-        if base is None or window is None or scale is None:
-            raise ValueError("no view yet")
-        if not detail.passes:
-            return base, ""
-        rgba = base.copy()
-        arrived, wanted = paint_detail(rgba, window, detail, self.live, scale)
-        levels = "/".join(str(level) for level in detail.levels)
-        if arrived < wanted:
+            window, detail, canvas, scale = self.window, self.detail, self._canvas, self._scale
+            if canvas is None or window is None or scale is None:
+                raise ValueError("no view yet")
+            if not detail.passes:
+                return canvas.rgba.copy(), ""
+            arrived, wanted = paint_detail(canvas, window, detail, self.live, scale)
+            rgba = canvas.rgba.copy()  # the page's image; the canvas goes on being painted
             coarse = detail.passes[0]
-            done = sum(self.live.get(tile) is not None for tile in coarse)
-            first = f"first pass {done}/{len(coarse)}, " if len(detail.passes) > 1 else ""
+            done = len(canvas.painted.intersection(coarse))
+            elapsed = time.perf_counter() - self._since
+            if self._first is None and done == len(coarse):
+                self._first = elapsed
+            first = self._first
+        levels = "/".join(str(level) for level in detail.levels)
+        two = len(detail.passes) > 1
+        if arrived < wanted:
+            part = f"first pass {done}/{len(coarse)}, " if two else ""
             text = (
-                f"; provisional: live detail {arrived}/{wanted} tiles ({first}quadtree level "
+                f"; provisional: live detail {arrived}/{wanted} tiles ({part}quadtree level "
                 f"{levels}, {self.live.pending()} computing)"
             )
         else:
+            part = f"; first pass in {first:.2f} s" if two and first is not None else ""
             text = (
-                f"; live detail complete: {wanted} tiles (quadtree level {levels}) "
-                f"in {time.perf_counter() - since:.2f} s"
+                f"; live detail complete: {wanted} tiles (quadtree level {levels}{part}) "
+                f"in {elapsed:.2f} s"
             )
         across = min(window.theta1[1] - window.theta1[0], window.theta2[1] - window.theta2[0])
         epsilon = self.info.job.certainty.epsilon
