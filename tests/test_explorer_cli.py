@@ -168,3 +168,33 @@ def test_a_signal_stops_the_explorer_quietly(
         server.kill()
     assert server.returncode == status
     assert err == ""
+
+
+def test_explore_window_opens_the_page_at_that_named_zoom(tmp_path: Path) -> None:
+    from browser import CHROMIUM, Outside, chromium, explorer, open_page, wait_for_draw
+    from conftest import tiny_config
+
+    if not CHROMIUM.exists():
+        pytest.skip("needs Debian's chromium (.ci/run installs it with apt-get)")
+    corner = {"theta1": [0.25, 1.5], "theta2": [-2.0, -0.5]}
+    job = load_job(tiny_config(tmp_path / "zooms.zarr", zooms={"corner": corner}))
+    from pipeline.compute import run_job
+
+    run_job(job)
+    outside = Outside()
+    with (
+        chromium() as browser,
+        explorer(tmp_path / "zooms.zarr", "--window", "corner", "--no-compute") as url,
+    ):
+        page = open_page(browser, url, outside)
+        state = wait_for_draw(page, None, "view")
+        ranges = page.evaluate(
+            "() => { const p = Bokeh.documents[0].get_model_by_name('map');"
+            " return [p.x_range.start, p.x_range.end, p.y_range.start, p.y_range.end]; }"
+        )
+        # A link still wins over --window.
+        linked = open_page(browser, f"{url}?theta1=-1,1&theta2=-1,1", outside)
+        assert "view 2 × 2 rad" in wait_for_draw(linked, None, "view")
+    assert ranges == [0.25, 1.5, -2.0, -0.5]
+    assert state.startswith("view 1.25 × 1.5 rad"), state
+    assert outside.urls == []

@@ -154,6 +154,7 @@ def test_tiles_no_page_wants_are_cancelled_and_a_shared_tile_is_computed_once(jo
     live.want("a", [], lambda: None)  # page a pans away: b still wants the first tile
     assert live.cancelled == len(far) - 1
     wait_for(lambda: live.get(far[0]) is not None, 120, "the shared tile")
+
     def held() -> dict[str, str]:
         return client.run_on_scheduler(
             lambda dask_scheduler: {str(k): t.state for k, t in dask_scheduler.tasks.items()}
@@ -163,4 +164,31 @@ def test_tiles_no_page_wants_are_cancelled_and_a_shared_tile_is_computed_once(jo
         wait_for(lambda: not held(), 60, "the scheduler to forget the cancelled tasks")
     except TimeoutError:
         raise AssertionError(f"the scheduler still holds {held()}") from None
+    live.close()
+
+
+def test_after_three_quick_zooms_no_task_of_the_earlier_views_starts(job, client) -> None:
+    from distributed import get_task_stream
+
+    live = LiveTiles(client, job, cache=None)
+    wait_for(lambda: not live.warming(), 60, "the worker's warm-up")
+    views = [plan_view((x, x + 0.3), (2.0, 2.3), 8)[:6] for x in (-0.6, -0.2, 0.2)]
+    assert not set(views[0]) & set(views[1]) and not set(views[1]) & set(views[2])
+    with get_task_stream(client=client) as stream:
+        for tiles in views:  # a page zooming three times in a row, each before any tile lands
+            live.want("page", tiles, lambda: None)
+        zoomed = time.time()
+        wait_for(lambda: all(live.get(t) is not None for t in views[-1]), 120, "the last view")
+    last = {f"live-{t.key}-" for t in views[-1]}
+    started = [
+        (min(s["start"] for s in task["startstops"] if s["action"] == "compute"), task["key"])
+        for task in stream.data
+        if any(s["action"] == "compute" for s in task["startstops"])
+    ]
+    stale = [key for start, key in started if not any(key.startswith(k) for k in last)]
+    assert live.cancelled == len(views[0]) + len(views[1])
+    # A task already running when its view left may finish (a thread cannot be stopped): at
+    # most one per worker; nothing of the earlier views starts after the last zoom.
+    assert len(stale) <= len(client.scheduler_info()["workers"]), stale
+    assert all(start <= zoomed for start, key in started if key in stale)
     live.close()

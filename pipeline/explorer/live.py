@@ -116,6 +116,11 @@ class LiveTiles:
         with self._lock:
             self._warming.discard(future)
 
+    def warming(self) -> int:
+        """Workers still loading the kernel."""
+        with self._lock:
+            return len(self._warming)
+
     def get(self, tile: QuadTile) -> npt.NDArray[np.float32] | None:
         """The tile's flip times if held in memory, else None (no I/O: `want` fetches)."""
         with self._lock:
