@@ -20,6 +20,10 @@ zooms in a row about that edge (each waiting only for its provisional picture), 
 resident memory sampled throughout, and the tasks left on the cluster after the last.
 
     .venv/bin/python scripts/bench_explorer.py out/quickstart.zarr --live --workers 2
+
+`--baseline REV` first runs the same live measurement with `pipeline/` as at that revision
+(the kernels as they are), then prints the ratios; `--at θ1,θ2` centres the view elsewhere
+(the island, a chaotic region).
 """
 
 from __future__ import annotations
@@ -82,6 +86,12 @@ def main() -> None:
     parser.add_argument("--screenshot", type=Path, help="write the bud's view here (PNG)")
     parser.add_argument("--live", action="store_true", help="time live detail instead")
     parser.add_argument("--live-width", type=float, default=0.02, help="rad across the view")
+    parser.add_argument(
+        "--baseline", help="also time the explorer's code at this git revision, for ratios"
+    )
+    parser.add_argument(
+        "--at", help="θ1,θ2 (rad) of the live view's centre (default: the --zoom window's edge)"
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--zooms", type=int, default=50)
     args = parser.parse_args()

@@ -31,6 +31,7 @@ import kernels
 from pipeline.cli import main
 from pipeline.config import load_job
 from pipeline.explorer.cache import cache_size
+from pipeline.explorer.detail import plan_detail
 from pipeline.explorer.quadtree import PLANE, QUAD_CELLS, level_for
 from pipeline.pictures import Frame, Window, open_levels, read_map_info, render_frame, shade_times
 from pipeline.tiling import centres
@@ -116,6 +117,17 @@ def _transitions(client) -> int:
     return client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.transition_counter)
 
 
+def _tile_keys(client) -> set[str]:
+    """Keys of live tiles in the scheduler's transition log (not a new server's warm-ups)."""
+    return client.run_on_scheduler(
+        lambda dask_scheduler: {
+            str(entry[0])
+            for entry in dask_scheduler.transition_log
+            if str(entry[0]).startswith("live-L")
+        }
+    )
+
+
 def _settled(client) -> int:
     """The scheduler's transition count once it has stayed put for a second."""
     last = _transitions(client)
@@ -193,17 +205,13 @@ def _tasks(client, levels: tuple[int, ...]) -> int:
 
 def test_panning_away_mid_computation_cancels_the_tiles_that_left(store, cluster, browser) -> None:
     address, client = cluster
-    # A wider view of the bud's edge at four times the first test's depth: many tiles.
+    # A long strip along the bud's edge at four times the first test's depth: many tiles.
     x, y = _bud_edge(store)
     half = SIZE * (2 * math.pi / CELLS) / 400 / 2
-    window = Window((x - 4 * half, x + 4 * half), (y - half, y + half))
-    levels = tuple(
-        level_for(
-            min(window.theta1[1] - window.theta1[0], window.theta2[1] - window.theta2[0]) / SIZE
-        )
-        - k
-        for k in (0, 1)
-    )
+    window = Window((x - 16 * half, x + 16 * half), (y - half, y + half))
+    info = read_map_info(open_levels(store)[0])
+    detail = plan_detail(window, SIZE, SIZE, info.extent, info.shape)
+    levels = tuple(detail.levels)
     outside = Outside()
     with explorer(store, "--size", str(SIZE), "--scheduler", address) as url:
         page = open_page(browser, _link(url, window), outside)
@@ -216,21 +224,22 @@ def test_panning_away_mid_computation_cancels_the_tiles_that_left(store, cluster
         wait_for(lambda: _tasks(client, levels) == 0, 10, "the stale tasks to be cancelled")
         _wait_complete(page)  # the new view's own (coarse) detail
     # Cancelled, not finished: the cache holds fewer of the old view's tiles than it wanted.
+    cache = store.with_name("map.live.zarr")
     cached = sum(
-        1
-        for level in levels
-        for _ in (store.with_name("map.live.zarr") / f"L{level}" / "check").rglob("c/*/*")
+        (cache / f"L{t.level}" / "check" / "c" / str(t.row) / str(t.col)).exists()
+        for t in detail.tiles
     )
-    assert cached < 20, cached
+    assert cached < len(detail.tiles) / 2, (cached, len(detail.tiles))
     assert outside.urls == []
 
 
 def test_a_later_server_serves_a_viewed_link_from_the_cache(store, cluster, browser) -> None:
     address, client = cluster
     outside = Outside()
-    before = _settled(client)  # the cancelled tasks of the test before have come and gone
+    _settled(client)  # the cancelled tasks of the test before have come and gone
+    before = _tile_keys(client)
     with explorer(store, "--size", str(SIZE), "--scheduler", address) as url:
         page = open_page(browser, _link(url, _deep_window(store)), outside)
         state = _wait_complete(page, 60)
-    assert _transitions(client) == before, state
+    assert _tile_keys(client) <= before, state  # no tile computed: all read from the cache
     assert outside.urls == []
