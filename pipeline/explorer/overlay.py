@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -26,7 +27,41 @@ from pipeline.explorer.live import LiveTiles
 from pipeline.explorer.view import Cell
 from pipeline.pictures import ColourScale, MapInfo, Window
 
-__all__ = ["DetailOverlay"]
+__all__ = ["REPAINT_S", "DetailOverlay"]
+
+# Tiles landing faster than this are painted together: each repaint ships the whole picture to
+# the browser, and a burst of cheap tiles (the island) would keep Bokeh's event loop busy and
+# delay the next zoom's picture (scripts/bench_explorer.py --live --at 0.3,0.3).
+REPAINT_S = 0.1
+
+
+class _Throttle:
+    """Calls `notify` at most once per REPAINT_S, the last call of a burst never dropped."""
+
+    def __init__(self, notify: Callable[[], None]) -> None:
+        self.notify = notify
+        self._last = 0.0
+        self._timer: threading.Timer | None = None
+        self._lock = threading.Lock()
+
+    def __call__(self) -> None:
+        with self._lock:
+            if self._timer is not None:  # a call is already due
+                return
+            wait = self._last + REPAINT_S - time.monotonic()
+            if wait > 0:
+                self._timer = threading.Timer(wait, self._fire)
+                self._timer.daemon = True
+                self._timer.start()
+                return
+            self._last = time.monotonic()
+        self.notify()
+
+    def _fire(self) -> None:
+        with self._lock:
+            self._timer = None
+            self._last = time.monotonic()
+        self.notify()
 
 
 class DetailOverlay:
@@ -43,22 +78,27 @@ class DetailOverlay:
         self._since = time.perf_counter()
         self._first: float | None = None  # seconds to the first pass's last tile
         self._lock = threading.Lock()
+        self._notify: _Throttle | None = None
 
     def start(
         self,
         window: Window,
         base: npt.NDArray[np.uint8],
         scale: ColourScale,
-        notify,
+        notify: Callable[[], None],
     ) -> npt.NDArray[np.uint8]:
-        """A new view: plan its detail, ask for it, and paint what is already at hand."""
+        """A new view: plan its detail, ask for it, and paint what is already at hand.
+
+        `notify` (called from another thread, at most once per REPAINT_S) asks for `paint`."""
         height, width = base.shape[:2]
         detail = plan_detail(window, width, height, self.info.extent, self.info.shape)
         with self._lock:
             self.window, self.detail, self._scale = window, detail, scale
             self._canvas = Canvas(base)
             self._since, self._first = time.perf_counter(), None
-        self.live.want(self.page, detail.tiles, notify)
+        if self._notify is None or self._notify.notify != notify:
+            self._notify = _Throttle(notify)
+        self.live.want(self.page, detail.tiles, self._notify)
         return self.paint()[0]
 
     def paint(self) -> tuple[npt.NDArray[np.uint8], str]:
