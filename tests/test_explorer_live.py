@@ -17,6 +17,7 @@ from pipeline.explorer.cache import LiveCache, cache_size, live_cache_path
 from pipeline.explorer.detail import Canvas, Detail, paint_detail, plan_detail
 from pipeline.explorer.link import parse_link
 from pipeline.explorer.live import LiveTiles, tile_times
+from pipeline.explorer.overlay import REPAINT_S, Throttle
 from pipeline.explorer.quadtree import PLANE, QUAD_CELLS, QuadTile, level_for, plan_view
 from pipeline.pictures import ColourScale, Window, shade_times
 
@@ -192,3 +193,15 @@ def test_after_three_quick_zooms_no_task_of_the_earlier_views_starts(job, client
     assert len(stale) <= len(client.scheduler_info()["workers"]), stale
     assert all(start <= zoomed for start, key in started if key in stale)
     live.close()
+
+
+def test_a_burst_of_landing_tiles_repaints_at_most_every_repaint_s_and_never_drops_the_last():
+    calls: list[float] = []
+    throttle = Throttle(lambda: calls.append(time.monotonic()))
+    for _ in range(100):  # a burst of island tiles landing
+        throttle()
+    last = time.monotonic()
+    wait_for(lambda: calls and calls[-1] >= last, 10, "the burst's last repaint")
+    time.sleep(3 * REPAINT_S)
+    assert 2 <= len(calls) < 100
+    assert all(b - a >= 0.9 * REPAINT_S for a, b in zip(calls, calls[1:], strict=False))

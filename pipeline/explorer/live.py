@@ -197,7 +197,11 @@ class LiveTiles:
 
     def _read(self, tile: QuadTile) -> None:
         """On the cache thread: a cached tile into memory, or computed if it fails its check."""
-        values = self.cache.read(tile) if self.cache is not None else None
+        try:
+            values = self.cache.read(tile) if self.cache is not None else None
+        except (OSError, ValueError) as exc:  # unreadable: computed again, as a damaged one
+            log.warning("live cache: cannot read tile %s: %s", tile.key, exc)
+            values = None
         with self._lock:
             self._reading.discard(tile)
             if values is None:  # damaged or dropped since: compute it, if still wanted

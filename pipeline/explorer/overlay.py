@@ -27,7 +27,7 @@ from pipeline.explorer.live import LiveTiles
 from pipeline.explorer.view import Cell
 from pipeline.pictures import ColourScale, MapInfo, Window
 
-__all__ = ["REPAINT_S", "DetailOverlay"]
+__all__ = ["REPAINT_S", "DetailOverlay", "Throttle"]
 
 # Tiles landing faster than this are painted together: each repaint ships the whole picture to
 # the browser, and a burst of cheap tiles (the island) would keep Bokeh's event loop busy and
@@ -35,7 +35,7 @@ __all__ = ["REPAINT_S", "DetailOverlay"]
 REPAINT_S = 0.1
 
 
-class _Throttle:
+class Throttle:
     """Calls `notify` at most once per REPAINT_S, the last call of a burst never dropped."""
 
     def __init__(self, notify: Callable[[], None]) -> None:
@@ -78,7 +78,7 @@ class DetailOverlay:
         self._since = time.perf_counter()
         self._first: float | None = None  # seconds to the first pass's last tile
         self._lock = threading.Lock()
-        self._notify: _Throttle | None = None
+        self._notify: Throttle | None = None
 
     def start(
         self,
@@ -97,7 +97,7 @@ class DetailOverlay:
             self._canvas = Canvas(base)
             self._since, self._first = time.perf_counter(), None
         if self._notify is None or self._notify.notify != notify:
-            self._notify = _Throttle(notify)
+            self._notify = Throttle(notify)
         self.live.want(self.page, detail.tiles, self._notify)
         return self.paint()[0]
 
