@@ -185,3 +185,52 @@ def test_a_compile_lock_held_past_its_wait_is_given_up_and_the_kernel_compiled_h
     assert warmed.returncode == 0, warmed.stderr
     assert json.loads(warmed.stdout) == ["simulate"]
     assert "has held" in warmed.stderr and "compiling here without it" in warmed.stderr
+
+
+def test_explore_compiles_a_cold_kernel_once_before_its_workers_load_it(tmp_path: Path) -> None:
+    # `explore` with live detail on this machine: the command compiles the flip kernel (one
+    # line, before the page is served) and its LocalCluster worker loads it from the cache
+    # when it warms up, instead of compiling it again inside the first zoom.
+    import select
+    import signal
+    import time
+
+    from pipeline.compute import run_job
+
+    run_job(load_job(tiny_config(tmp_path / "map.zarr")))
+    env = {
+        **os.environ,
+        "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+        "NUMBA_DEBUG_CACHE": "1",
+        "PYTHONPATH": str(ROOT),
+    }
+    command = [
+        str(Path(sys.executable).with_name("dpfractal")),
+        "explore",
+        str(tmp_path / "map.zarr"),
+    ]
+    server = subprocess.Popen(
+        [*command, "--port", "0", "--no-browser", "--workers", "1"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    lines: list[str] = []
+    try:
+        deadline = time.monotonic() + 300
+        while not any(
+            re.search(r"data loaded from .*flip_core\.flip_times_core", line) for line in lines
+        ):
+            assert time.monotonic() < deadline and server.poll() is None, "".join(lines)
+            if select.select([server.stdout], [], [], 1.0)[0]:
+                lines.append(server.stdout.readline())
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=60)
+        server.stdout.close()
+    said = "".join(lines)
+    served = said.index("explorer at ")
+    assert len(re.findall(r"compiling the flip-time kernel", said[:served])) == 1, said
+    assert len(re.findall(r"data saved to .*flip_core\.flip_times_core", said)) == 1, said
