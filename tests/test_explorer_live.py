@@ -205,3 +205,24 @@ def test_a_burst_of_landing_tiles_repaints_at_most_every_repaint_s_and_never_dro
     time.sleep(3 * REPAINT_S)
     assert 2 <= len(calls) < 100
     assert all(b - a >= 0.9 * REPAINT_S for a, b in zip(calls, calls[1:], strict=False))
+
+
+def test_a_view_narrower_than_the_certainty_shift_says_it_shows_the_integration(
+    job, client
+) -> None:
+    # Deep zooms are exact, but below the certainty layer's start shift ε the picture shows how
+    # the integration resolves nearby starts, not physics: the page's state line says so there.
+    from pipeline.explorer.overlay import DetailOverlay
+    from pipeline.pictures import MapInfo
+
+    full = (-math.pi, math.pi)
+    info = MapInfo(job=job, shape=(32, 32), extent=Window(full, full))
+    overlay = DetailOverlay(LiveTiles(client, job, None), info, "page")
+    base = np.zeros((60, 60, 4), np.uint8)
+    epsilon = job.certainty.epsilon
+    for across, warned in ((epsilon / 10, True), (1e3 * epsilon, False)):
+        window = Window((1.6, 1.6 + across), (1.2, 1.2 + across))
+        overlay.start(window, base, info.colour_scale(), lambda: None)
+        text = overlay.paint()[1]
+        assert ("narrower than the certainty layer's start shift" in text) is warned, text
+        assert "live detail" in text
