@@ -164,7 +164,8 @@ def _driver(config: Path) -> subprocess.Popen[bytes]:
 
 
 def test_driver_killed_and_resumed(write_config, tmp_path: Path) -> None:
-    grid = {"resolution": [128, 128], "tile": 16}
+    # 128 tasks (about a second on a fast core): enough that the kill lands mid-run.
+    grid = {"resolution": [128, 128], "tile": 8}
     reference = write_config("reference", grid=grid, flip={"t_max": 10.0})
     assert main(["run", str(reference)]) == 0
     config = write_config("killed", grid=grid, flip={"t_max": 10.0})
@@ -172,7 +173,8 @@ def test_driver_killed_and_resumed(write_config, tmp_path: Path) -> None:
     plan = plan_tiles(job.grid)
     driver = _driver(config)
     try:
-        wait_for(lambda: (job.store / "status" / "c").exists(), 60, "the first tile")
+        # A tile is done once its status chunk is in place (the folder comes before the file).
+        wait_for(lambda: len(done_tiles(job.store, plan)) > 0, 60, "the first tile")
     finally:
         os.kill(driver.pid, signal.SIGKILL)
         driver.wait()

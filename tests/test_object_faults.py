@@ -196,7 +196,9 @@ def test_drivers_whose_clocks_differ_by_minutes_neither_take_a_live_lease_nor_wa
     s3: S3, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("DPFRACTAL_LEASE_S", "4")
-    grid = {"resolution": [96, 96], "tile": 8}
+    # 288 tasks (about 10 s into moto): the first driver still holds its lease while the second,
+    # skewed one starts and asks.
+    grid = {"resolution": [96, 96], "tile": 4}
     flip = {"pendulum": "second", "angle": "pi", "t_max": 12.0}
     url = s3.url("clocks.zarr")
     config = _config(tmp_path, url, "clocks", grid=grid, flip=flip)
