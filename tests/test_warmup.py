@@ -234,3 +234,20 @@ def test_explore_compiles_a_cold_kernel_once_before_its_workers_load_it(tmp_path
     served = said.index("explorer at ")
     assert len(re.findall(r"compiling the flip-time kernel", said[:served])) == 1, said
     assert len(re.findall(r"data saved to .*flip_core\.flip_times_core", said)) == 1, said
+
+
+def test_the_picture_code_leaves_numbas_target_the_kernels_cpu_features() -> None:
+    # datashader's import makes numba's CPU target; the picture code imports kernels/jit.py
+    # first, so that a process that draws and then computes (explore, zoom) compiles and loads
+    # the kernels its workers cache. (On a CPU without AVX-512 the features are numba's own.)
+    code = (
+        "import {}; from numba.core.registry import cpu_target; "
+        "print(cpu_target.target_context.codegen().magic_tuple())"
+    )
+    targets = {
+        module: subprocess.run(
+            [sys.executable, "-c", code.format(module)], capture_output=True, text=True, check=True
+        ).stdout
+        for module in ("pipeline.pictures.raster", "kernels.jit")
+    }
+    assert targets["pipeline.pictures.raster"] == targets["kernels.jit"], targets

@@ -12,6 +12,12 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
+# Before datashader, whose import makes numba's CPU target: the kernels' CPU features
+# (kernels/jit.py) must be in it, or a kernel compiled or loaded in this process would not be
+# the one its workers cache and load (tests/test_warmup.py).
+import kernels.jit  # noqa: F401
+
+# isort: split
 import dask.array as da
 import datashader as ds
 import numpy as np
