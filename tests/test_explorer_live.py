@@ -168,12 +168,15 @@ def test_tiles_no_page_wants_are_cancelled_and_a_shared_tile_is_computed_once(jo
     live.close()
 
 
-def test_after_three_quick_zooms_no_task_of_the_earlier_views_starts(job, client) -> None:
+def test_after_three_quick_zooms_no_task_of_the_earlier_views_starts(client, tmp_path) -> None:
     from distributed import get_task_stream
 
+    # Tiles of the upper bud over 25 s: cells that never flip, a tenth of a second or more a
+    # tile, so that a worker cannot finish one and start the next between two zooms.
+    job = load_job(tiny_config(tmp_path / "map.zarr", flip={"t_max": 25.0}))
     live = LiveTiles(client, job, cache=None)
     wait_for(lambda: not live.warming(), 60, "the worker's warm-up")
-    views = [plan_view((x, x + 0.3), (2.0, 2.3), 8)[:6] for x in (-0.6, -0.2, 0.2)]
+    views = [plan_view((x, x + 0.3), (1.1, 1.4), 8)[:6] for x in (1.2, 1.6, 2.0)]
     assert not set(views[0]) & set(views[1]) and not set(views[1]) & set(views[2])
     with get_task_stream(client=client) as stream:
         for tiles in views:  # a page zooming three times in a row, each before any tile lands
