@@ -162,12 +162,14 @@ def test_a_killed_sweep_resumes_to_identical_bytes(tmp_path: Path) -> None:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
+    done_now = lambda: sum(len(done_tiles(job.store, plan, (i,))) for i in range(3))  # noqa: E731
     try:
-        wait_for(lambda: (job.store / "status" / "c").exists(), 60, "the first tile")
+        # A tile is done once its status chunk is in place (the folder comes before the file).
+        wait_for(lambda: done_now() > 0, 60, "the first tile")
     finally:
         os.kill(driver.pid, signal.SIGKILL)
         driver.wait()
-    done = sum(len(done_tiles(job.store, plan, (i,))) for i in range(3))
+    done = done_now()
     assert 0 < done < 3 * len(plan), "kill the driver mid-sweep"
     assert main(["status", str(job.store)]) == 0
     assert main(["resume", str(job.store)]) == 0
