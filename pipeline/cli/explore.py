@@ -10,7 +10,7 @@ import typer
 
 from pipeline.cli.options import CommandError, StoreArg, store_option
 from pipeline.cli.progress import terminal
-from pipeline.cli.stores import holds_sweep, whether_a_store
+from pipeline.cli.stores import whether_a_store
 from pipeline.errors import Interrupted
 
 if TYPE_CHECKING:
@@ -84,14 +84,6 @@ def explore(
         raise CommandError("give one of --workers and --scheduler, not both")
     limit = _bytes(cache_limit)
     whether_a_store(store)
-    if compute and scheduler is None and not holds_sweep(store):
-        # This machine's workers compute live detail: a cold kernel is compiled here, once, in
-        # one line, before they start. Before the explorer's imports too: datashader makes
-        # numba's target, and the kernels' CPU features (kernels/jit.py) must be in it first, or
-        # the workers would not find this compile in the cache.
-        from pipeline.compute.warmup import warm_up
-
-        warm_up(["flip_times"], terminal().print, here=False)
     from pipeline.explorer.sweep import open_sweep
     from pipeline.store import damaged_reads
 
@@ -186,6 +178,10 @@ def _live_client(
         return
     import dask
 
+    if scheduler is None:  # this machine's workers compute: a cold kernel compiled here, once
+        from pipeline.compute.warmup import warm_up
+
+        warm_up(["flip_times"], terminal().print, here=False)
     from pipeline.cluster_settings import Cluster
     from pipeline.compute.cluster import cluster_client, dashboard_link, local_cpus
 

@@ -19,7 +19,6 @@ __all__ = [
     "colour_scale",
     "default_out",
     "draw_sweep",
-    "holds_sweep",
     "open_store_map",
     "reads_store",
     "stem",
@@ -47,7 +46,7 @@ def reads_store(command: Callable[..., None]) -> Callable[..., None]:
         from pipeline.store import damaged_reads  # zarr: when the command runs, not for --help
 
         with damaged_reads(str(store)):
-            if holds_sweep(store):  # a family of maps: render draws it, the others refuse
+            if _holds_sweep(store):  # a family of maps: render draws it, the others refuse
                 _sweep_instead(command.__name__, store, kwargs)
                 return
             command(store, *args, **kwargs)
@@ -92,8 +91,7 @@ def open_store_map(store: Location | str) -> tuple[list[xr.Dataset], MapInfo]:
     return levels, read_map_info(levels[0])
 
 
-def holds_sweep(store: Location | str) -> bool:
-    """Whether the store holds a sweep (a family of maps), from its attributes alone."""
+def _holds_sweep(store: Location | str) -> bool:
     from pipeline.store import StoreError, open_store
     from pipeline.store.layout import read_attributes
 
