@@ -13,7 +13,8 @@ import fcntl
 import os
 import shutil
 import time
-from collections.abc import Iterator, Mapping
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -25,6 +26,7 @@ from pipeline.store.errors import StoreError, StoreLocked
 
 if TYPE_CHECKING:
     from zarr.abc.store import Store
+    from zarr.core.buffer import Buffer
 
 __all__ = [
     "LocalBackend",
@@ -69,6 +71,15 @@ class StoreBackend(Protocol):
 
     def read(self, key: str) -> bytes | None:
         """The bytes of one object (e.g. "zarr.json"), or None when there is none."""
+        ...
+
+    def read_many(self, keys: Sequence[str]) -> list[bytes | None]:
+        """The bytes of each object (None where there is none), at once where storage allows."""
+        ...
+
+    def put_many(self, objects: Sequence[tuple[str, Buffer | None]]) -> None:
+        """Write each object whole (a reader sees its old bytes or its new, never part of them),
+        or delete it where the bytes are None: at once where the storage allows."""
         ...
 
     def exists(self) -> bool:
@@ -122,6 +133,19 @@ class LocalBackend:
     def read(self, key: str) -> bytes | None:
         file = self.path / key
         return file.read_bytes() if file.is_file() else None
+
+    def read_many(self, keys: Sequence[str]) -> list[bytes | None]:
+        return [self.read(key) for key in keys]
+
+    def put_many(self, objects: Sequence[tuple[str, Buffer | None]]) -> None:
+        # On the calling thread, one file after the other: a tile's file takes tens of
+        # microseconds, less than handing it to a thread as zarr's LocalStore does (issue 21).
+        for key, data in objects:
+            path = self.path / key
+            if data is None:
+                path.unlink(missing_ok=True)
+            else:
+                _replace_file(path, data.as_buffer_like())
 
     def exists(self) -> bool:
         return self.path.exists()
@@ -180,6 +204,24 @@ class LocalBackend:
                 return False
         except StoreLocked:
             return True
+
+
+def _replace_file(path: Path, data: memoryview | bytes) -> None:
+    # As zarr's LocalStore writes: to a file beside the target, then renamed over it, so a
+    # killed writer leaves the old bytes or the new (and a `.partial` file no listing counts).
+    partial = path.with_suffix(f".{uuid.uuid4().hex}.partial")
+    try:
+        try:
+            file = partial.open("wb")
+        except FileNotFoundError:  # the tile row's first chunk: its folder is new
+            path.parent.mkdir(parents=True, exist_ok=True)
+            file = partial.open("wb")
+        with file:
+            file.write(data)
+        partial.replace(path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
 
 
 StoreLocation = StoreBackend | str | Path

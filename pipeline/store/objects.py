@@ -16,7 +16,7 @@ import logging
 import os
 import time
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from typing import Any, TypeVar
@@ -24,6 +24,7 @@ from typing import Any, TypeVar
 import obstore
 from obstore.exceptions import BaseError
 from zarr.abc.store import Store
+from zarr.core.buffer import Buffer
 
 from pipeline.locations import redact
 from pipeline.store.errors import StoreError, StoreLocked
@@ -142,6 +143,37 @@ class ObjectBackend:
                 return None
 
         return self._retried(f"read {key}", get)
+
+    def read_many(self, keys: Sequence[str]) -> list[bytes | None]:
+        # Through zarr's store, whose requests are retried (object_zarr.py), all at once: on a
+        # store tens of milliseconds away, one after the other would cost a tile each time.
+        import asyncio
+
+        from zarr.core.buffer import default_buffer_prototype
+        from zarr.core.sync import sync
+
+        root, prototype = self.zarr_root(read_only=True), default_buffer_prototype()
+
+        async def get_all() -> list[Buffer | None]:
+            return await asyncio.gather(*(root.get(key, prototype) for key in keys))
+
+        return [None if raw is None else raw.to_bytes() for raw in sync(get_all())]
+
+    def put_many(self, objects: Sequence[tuple[str, Buffer | None]]) -> None:
+        # One PUT (or DELETE) an object, atomic on every object store, retried; all at once.
+        import asyncio
+
+        from zarr.core.sync import sync
+
+        root = self.zarr_root()
+
+        async def put(key: str, data: Buffer | None) -> None:
+            await (root.delete(key) if data is None else root.set(key, data))
+
+        async def put_all() -> None:
+            await asyncio.gather(*(put(key, data) for key, data in objects))
+
+        sync(put_all())
 
     def _listing(self, prefix: str | None = None) -> list[dict[str, Any]]:
         """The metadata of every object under `prefix` (all, for None): one paged listing,

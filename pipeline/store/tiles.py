@@ -4,14 +4,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from datetime import datetime
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from pipeline.metrics import DONE_ARRAY, ArraySpec
 from pipeline.store.backend import StoreLocation, open_store
+from pipeline.store.chunks import Chunk, encode_chunk, read_metadata
 from pipeline.store.retries import StoreUnavailable
 from pipeline.tiling import Tile
+
+if TYPE_CHECKING:
+    from zarr.core.metadata.v3 import ArrayV3Metadata
 
 __all__ = ["clear_tiles", "done_tiles", "last_advanced", "mirror_values", "read_tile", "write_tile"]
 
@@ -29,79 +34,58 @@ def write_tile(
     `map_index` is the map's index along a sweep's leading dimensions (none without a sweep).
 
     `values` holds each array of `arrays` in the tile's shape. The last of `arrays` is the
-    tile's commit marker (a run's done marker, an extension's `horizon`): every other array is
-    written at once (their chunks are independent: IO and compression overlap, and the mirror's
-    values are built on a thread while the tile's own chunks encode), and the marker only after
-    all of them, in the tile and its mirror. zarr's local store writes each chunk to a temporary
-    file and renames it, so a killed writer leaves a chunk either old or new; writing the marker
+    tile's commit marker (a run's done marker, an extension's `horizon`): every other array's
+    chunks are put first, and the marker's only after all of them, in the tile and its mirror.
+    Each chunk is put whole (a local file is written beside its place and renamed over it; an
+    object is one PUT), so a killed writer leaves a chunk either old or new; writing the marker
     last means a tile whose marker is written has every other array in place
-    (tests/test_store_recovery.py, tests/test_store.py, tests/test_extension.py).
+    (tests/test_store_recovery.py, tests/test_store.py, tests/test_extension.py). The chunks'
+    bytes are zarr's, encoded here rather than through `Array.setitem` (pipeline/store/chunks.py).
     """
-    from zarr.core.sync import sync
-
     if not arrays:
         return
-    root = open_store(location).zarr_root()
-    # One trip to zarr's event loop per tile (each costs a thread hand-over and a wake-up).
-    sync(_write_tile(root, arrays, tile, values, mirror, map_index))
+    store = open_store(location)
+    metadata = read_metadata(store, [spec.name for spec in arrays])
+    chunks = [
+        _tile_chunks(spec, meta, tile, values[spec.name], mirror, map_index)
+        for spec, meta in zip(arrays, metadata, strict=True)
+    ]
+    *data, marker = chunks
+    store.put_many([(chunk.key, chunk.data) for array in data for chunk in array])
+    store.put_many([(chunk.key, chunk.data) for chunk in marker])
 
 
-async def _write_tile(
-    root: object,
-    specs: Sequence[ArraySpec],
+def _tile_chunks(
+    spec: ArraySpec,
+    metadata: ArrayV3Metadata,
     tile: Tile,
-    values: Mapping[str, npt.NDArray],
+    values: npt.NDArray,
     mirror: Tile | None,
     map_index: tuple[int, ...],
-) -> None:
-    # Open every array at once, the marker's too (opening writes nothing); write every chunk
-    # but the marker's at once; the marker's chunks once all of those are in place.
-    import asyncio
-
-    from zarr.api.asynchronous import open_array
-
-    opened = await asyncio.gather(
-        *(open_array(store=root, path=spec.name, mode="r+") for spec in specs)
-    )
-    *data, marker = zip(specs, opened, strict=True)
-    await asyncio.gather(
-        *(_write_array(array, spec, tile, values, mirror, map_index) for spec, array in data)
-    )
-    await _write_array(marker[1], marker[0], tile, values, mirror, map_index)
-
-
-async def _write_array(
-    array: object,
-    spec: ArraySpec,
-    tile: Tile,
-    values: Mapping[str, npt.NDArray],
-    mirror: Tile | None,
-    map_index: tuple[int, ...],
-) -> None:
-    # The tile's chunk and its mirror's, concurrently.
-    import asyncio
-
-    data = np.asarray(values[spec.name], dtype=spec.dtype)
-    writes = [array.setitem((*map_index, tile.rows, tile.cols), data)]
-    if mirror is not None:
-        writes.append(_write_mirror(array, spec, data, mirror, map_index))
-    await asyncio.gather(*writes)
+) -> list[Chunk]:
+    # The tile's chunk of one array and its mirror's. A cell of several fields keeps them on a
+    # trailing axis: its chunk index there is 0.
+    data = np.asarray(values, dtype=spec.dtype)
+    fields = (0,) * len(spec.cell_shape)
+    own = encode_chunk(metadata, spec.name, (*map_index, tile.row, tile.col, *fields), data)
+    if mirror is None:
+        return [own]
+    coords = (*map_index, mirror.row, mirror.col, *fields)
+    if own.data is None and _mirror_keeps_fill(spec, metadata):
+        # All fill value (a tile whose every cell flipped has no saved states): so is the
+        # mirror's, which then costs no flipped copy (3.3 MB of states on a seed-10M tile).
+        return [own, Chunk(f"{spec.name}/{metadata.encode_chunk_key(coords)}", None)]
+    return [own, encode_chunk(metadata, spec.name, coords, mirror_values(data, spec))]
 
 
-async def _write_mirror(
-    array: object,
-    spec: ArraySpec,
-    data: npt.NDArray,
-    mirror: Tile,
-    map_index: tuple[int, ...],
-) -> None:
-    import asyncio
-
-    if any(sign != 1 for sign in spec.mirror_sign):  # work to do: on a thread, off the loop
-        flipped = await asyncio.to_thread(mirror_values, data, spec)
-    else:
-        flipped = mirror_values(data, spec)  # a view
-    await array.setitem((*map_index, mirror.rows, mirror.cols), flipped)
+def _mirror_keeps_fill(spec: ArraySpec, metadata: ArrayV3Metadata) -> bool:
+    # Whether the mirror of a chunk of fill value is fill value: always when no field changes
+    # sign, and for a NaN fill (mirror_values keeps NaN); a negated 0.0 fill is -0.0, whose
+    # bits zarr tells apart.
+    fill = metadata.fill_value
+    if all(sign == 1 for sign in spec.mirror_sign):
+        return True
+    return np.asarray(fill).dtype.kind == "f" and bool(np.isnan(fill))
 
 
 def mirror_values(data: npt.NDArray, spec: ArraySpec) -> npt.NDArray:
