@@ -173,3 +173,22 @@ def test_writing_to_a_folder_without_the_array_names_it(tmp_path: Path) -> None:
     with pytest.raises(StoreError, match="no array 'flip_time'"):
         read_metadata(LocalBackend(tmp_path), ["flip_time"])
 
+
+def test_a_store_made_at_zarrs_default_level_is_written_on_at_its_own_level(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Stores made before tile writes moved to zstd level 1 hold level 3 (zarr's default, 0):
+    # writes into them follow the store's codecs, so a resumed run keeps its bytes.
+    from zarr.codecs import Crc32cCodec, ZstdCodec
+
+    from pipeline.store import layout
+
+    monkeypatch.setattr(layout, "chunk_codecs", lambda: (ZstdCodec(level=0), Crc32cCodec()))
+    ours, theirs = _two_stores(tmp_path)
+    assert zarr.open_array(ours.store, path="flip_time").compressors[0].level == 0
+    _, _, tasks = plan_job(ours)
+    for task in tasks[:4]:
+        values = compute_tile(ours, task.tile, job_metrics(ours))
+        write_tile(ours.store, task.tile, values, store_arrays(ours), task.mirror)
+        _zarr_write(theirs.store, task.tile, values, store_arrays(theirs), task.mirror)
+    assert chunk_bytes(ours.store) == chunk_bytes(theirs.store)

@@ -75,11 +75,17 @@ CREATED_MARKER = "result_hash"
 
 
 def chunk_codecs() -> tuple[Codec, ...]:
-    """zstd at zarr's default level, then a CRC-32C of the compressed bytes, checked on every
-    read. (A function, so that reading a store's attributes never imports zarr.)"""
+    """zstd at level 1, then a CRC-32C of the compressed bytes, checked on every read. (A
+    function, so that reading a store's attributes never imports zarr.)
+
+    Level 1 rather than zarr's default (3): on a seed-10M map's tiles it is within 0.3 % of
+    the size in 60 % of the time, and compressing was the largest part of a tile's writes
+    (issue 21; scripts/bench_tile_overhead.py). A store keeps the codecs it was made with, so a
+    store made before writes on at its own level and resumes to the same bytes.
+    """
     from zarr.codecs import Crc32cCodec, ZstdCodec
 
-    return (ZstdCodec(level=0, checksum=False), Crc32cCodec())
+    return (ZstdCodec(level=1, checksum=False), Crc32cCodec())
 
 
 def store_arrays(job: Job) -> tuple[ArraySpec, ...]:
