@@ -17,11 +17,15 @@ import yaml
 from conftest import DaskCluster, chunk_bytes, tiny_config, wait_for
 
 from pipeline.cli import main
+from pipeline.config import load_job
+from pipeline.store import done_tiles
+from pipeline.tiling import plan_tiles
 
 DPFRACTAL = Path(sys.executable).with_name("dpfractal")
 OVERRUN = Path(__file__).with_name("memory_overrun.py")
-# Long enough (a few seconds of tiles) for the cluster to change while it runs.
-GRID = {"resolution": [96, 96], "tile": 8}
+# Long enough for the cluster to change while it runs: 512 tasks, about 5 s on one worker (a
+# worker joins in 2 to 3 s; the 144 tiles this once had were done before the workers joined).
+GRID = {"resolution": [256, 256], "tile": 8}
 FLIP = {"pendulum": "second", "angle": "pi", "t_max": 12.0}
 
 
@@ -33,7 +37,8 @@ def _config(tmp_path: Path, name: str) -> Path:
 
 
 def _tiles(store: Path) -> int:
-    return len(list((store / "status" / "c").rglob("*"))) if store.exists() else 0
+    # Done tiles: their done-marker chunks (the status/c folders exist before any of them).
+    return len(done_tiles(store, plan_tiles(load_job(tiny_config(store, grid=GRID)).grid)))
 
 
 @pytest.fixture
