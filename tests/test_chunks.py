@@ -96,9 +96,20 @@ def test_a_rewrite_that_empties_a_chunk_deletes_it_as_zarr_does(tmp_path: Path) 
     assert chunk_bytes(ours.store) == chunk_bytes(theirs.store)
 
 
-def test_a_sweeps_maps_are_written_at_their_index_as_zarr_writes_them(tmp_path: Path) -> None:
-    sweep = {"physics.mass2": [0.5, 2.0]}
-    ours, theirs = _two_stores(tmp_path, sweep=sweep, grid={"resolution": [16, 16], "tile": 8})
+SWEEPS = {
+    "one parameter": {"physics.mass2": [0.5, 2.0]},
+    "two parameters": {"physics.mass2": [0.5, 2.0], "physics.length2": [1.0, 2.0]},
+}
+
+
+@pytest.mark.parametrize("sweep", SWEEPS.values(), ids=SWEEPS.keys())
+def test_a_sweeps_maps_are_written_at_their_index_as_zarr_writes_them(
+    tmp_path: Path, sweep
+) -> None:
+    # Tiles of 16 (not the 12 fields of a saved state) cut at the grid's edge, under one or two
+    # leading dimensions of one chunk per map.
+    grid = {"resolution": [32, 26], "tile": 16}
+    ours, theirs = _two_stores(tmp_path, sweep=sweep, grid=grid)
     maps = dict(map_jobs(ours))
     _, _, tasks = plan_sweep(ours)
     for task in tasks:
@@ -108,6 +119,7 @@ def test_a_sweeps_maps_are_written_at_their_index_as_zarr_writes_them(tmp_path: 
         _zarr_write(theirs.store, tile, values, store_arrays(theirs), mirror, task.map_index)
     written = chunk_bytes(ours.store)
     assert {key.split("/c/")[1].split("/")[0] for key in written} == {"0", "1"}
+    assert any(key.startswith("continuation/state/") for key in written)
     assert written == chunk_bytes(theirs.store)
 
 

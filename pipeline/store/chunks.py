@@ -63,8 +63,8 @@ def _parse_metadata(raw: bytes) -> ArrayV3Metadata:
 def encode_chunk(
     metadata: ArrayV3Metadata, name: str, coords: tuple[int, ...], values: npt.NDArray
 ) -> Chunk:
-    """The chunk at `coords` of the array `name`, holding `values` (the chunk's shape, or less
-    from its first corner), encoded as zarr encodes it."""
+    """The chunk at `coords` of the array `name`, holding `values` (as many dimensions as the
+    chunk, each as long or shorter, from its first corner), encoded as zarr encodes it."""
     from zarr.core.array_spec import ArrayConfig
     from zarr.core.buffer import default_buffer_prototype
     from zarr.core.codec_pipeline import fill_value_or_default
@@ -74,6 +74,8 @@ def encode_chunk(
     spec = metadata.get_chunk_spec(coords, ArrayConfig.from_dict({}), prototype)
     fill = fill_value_or_default(spec)
     data = np.asarray(values, dtype=spec.dtype.to_native_dtype())
+    if data.ndim != len(spec.shape):
+        raise ValueError(f"{name}: values of shape {data.shape} for chunks of {spec.shape}")
     if data.shape != spec.shape:  # a tile at the grid's edge: the rest of its chunk is fill
         padded = np.full(spec.shape, fill, dtype=data.dtype)
         padded[tuple(slice(0, n) for n in data.shape)] = data

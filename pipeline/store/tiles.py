@@ -67,7 +67,9 @@ def _tile_chunks(
     # trailing axis: its chunk index there is 0.
     data = np.asarray(values, dtype=spec.dtype)
     fields = (0,) * len(spec.cell_shape)
-    own = encode_chunk(metadata, spec.name, (*map_index, tile.row, tile.col, *fields), data)
+    lead = (1,) * len(map_index)  # a sweep's map is one chunk along each of its dimensions
+    coords = (*map_index, tile.row, tile.col, *fields)
+    own = encode_chunk(metadata, spec.name, coords, data.reshape(lead + data.shape))
     if mirror is None:
         return [own]
     coords = (*map_index, mirror.row, mirror.col, *fields)
@@ -75,7 +77,8 @@ def _tile_chunks(
         # All fill value (a tile whose every cell flipped has no saved states): so is the
         # mirror's, which then costs no flipped copy (3.3 MB of states on a seed-10M tile).
         return [own, Chunk(f"{spec.name}/{metadata.encode_chunk_key(coords)}", None)]
-    return [own, encode_chunk(metadata, spec.name, coords, mirror_values(data, spec))]
+    flipped = mirror_values(data, spec).reshape(lead + data.shape)
+    return [own, encode_chunk(metadata, spec.name, coords, flipped)]
 
 
 def _mirror_keeps_fill(spec: ArraySpec, metadata: ArrayV3Metadata) -> bool:
