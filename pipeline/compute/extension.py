@@ -18,6 +18,7 @@ import numpy as np
 import zarr
 
 import kernels
+from pipeline.compute.memory import keep_freed_memory
 from pipeline.compute.tasks import TaskStats
 from pipeline.config import Job
 from pipeline.errors import UserError
@@ -143,6 +144,7 @@ def _extension_order(arrays: Sequence[ArraySpec]) -> list[ArraySpec]:
 
 def extend_task(task: TileTask, job: Job) -> TaskStats:
     """Take one tile (and its mirror) of the job's store on to the job's t_max."""
+    keep_freed_memory()
     start = time.perf_counter()
     location = job_store(job)
     arrays = store_arrays(job)

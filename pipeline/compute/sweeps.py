@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import kernels
+from pipeline.compute.memory import keep_freed_memory
 from pipeline.compute.scheduler import (
     ProgressReporter,
     RunSummary,
@@ -116,6 +117,7 @@ def compute_sweep_task(task: SweepTask, job: Job) -> TaskStats:
     """Compute one map's tile (and its mirror) and write it at the map's index (worker side)."""
     map_job = dict(map_jobs(job))[task.map_index]
     warm_up(job_kernels(map_job))  # outside the kernel's time, as for a standalone tile
+    keep_freed_memory()
     start = time.perf_counter()
     tile, mirror = task.task.tile, task.task.mirror
     values = compute_tile(map_job, tile, job_metrics(map_job))

@@ -4,7 +4,8 @@ This module is what workers import (the LocalCluster preloads it by name, `PRELO
 `dask worker --preload` on other hosts), so it pulls in the kernels and zarr and nothing for
 drawing or the terminal. Before its kernels run, a task makes sure they are compiled once per
 machine (`warm_up`): on a host whose cache is cold, one worker compiles, the others wait on the
-lock and load the result.
+lock and load the result; and the process's allocator keeps the memory a tile frees for the
+next (`keep_freed_memory`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy.typing as npt
 
+from pipeline.compute.memory import keep_freed_memory
 from pipeline.compute.warmup import job_kernels, warm_up
 from pipeline.config import Job
 from pipeline.errors import RunFailed
@@ -67,6 +69,7 @@ def compute_tile(job: Job, tile: Tile, metrics: Sequence[Metric]) -> dict[str, n
 def compute_task(task: TileTask, job: Job) -> TaskStats:
     """Compute one tile's metrics and write them (and the mirror's) into the job's store."""
     warm_up(job_kernels(job))  # outside the kernel's time: a compile is not the tile's work
+    keep_freed_memory()
     start = time.perf_counter()
     values = compute_tile(job, task.tile, job_metrics(job))
     kernel_s = time.perf_counter() - start
