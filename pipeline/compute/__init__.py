@@ -54,7 +54,6 @@ def __getattr__(name: str) -> Any:
     return value
 
 
-
 __all__ = [
     "ClusterUnreachable",
     "ExtensionRefused",
