@@ -254,8 +254,9 @@ def test_the_picture_code_leaves_numbas_target_the_kernels_cpu_features() -> Non
 
 
 def test_a_worker_that_preloads_the_task_module_is_ready_before_its_first_task() -> None:
-    # `run`'s own LocalCluster, real worker processes: each registered numba's library while
-    # it started (pipeline.compute.tasks.dask_setup) and froze what it held then.
+    # `run`'s own LocalCluster, real worker processes: each registered numba's library and
+    # loaded zarr's codecs while it started (pipeline.compute.tasks.dask_setup), and froze
+    # what it held then.
     from distributed import Client
 
     from pipeline.compute.cluster import local_cluster
@@ -264,10 +265,15 @@ def test_a_worker_that_preloads_the_task_module_is_ready_before_its_first_task()
     try:
         with Client(cluster) as client:
             states = client.run(
-                lambda: ("numba.np.arraymath" in sys.modules, __import__("gc").get_freeze_count())
+                lambda: (
+                    "numba.np.arraymath" in sys.modules,
+                    "zarr.codecs.zstd" in sys.modules,
+                    __import__("gc").get_freeze_count(),
+                )
             )
     finally:
         cluster.close()
-    ((registered, frozen),) = states.values()
+    ((registered, codecs, frozen),) = states.values()
     assert registered
+    assert codecs
     assert frozen > 0

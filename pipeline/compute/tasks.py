@@ -5,8 +5,8 @@ This module is what workers import (the LocalCluster preloads it by name, `PRELO
 drawing or the terminal. Before its kernels run, a task makes sure they are compiled once per
 machine (`warm_up`): on a host whose cache is cold, one worker compiles, the others wait on the
 lock and load the result; and the process's allocator keeps the memory a tile frees for the
-next (`keep_freed_memory`). A worker that preloads this module registers numba's library while
-it starts (`dask_setup`), so its first task does not pay that quarter of a second.
+next (`keep_freed_memory`). A worker that preloads this module registers numba's library and
+loads zarr's codecs while it starts (`dask_setup`), so its first task does not pay them.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from pipeline.config import Job
 from pipeline.errors import RunFailed
 from pipeline.metrics import SCRATCH, Metric, compute_metric, compute_order, job_metrics
 from pipeline.store import job_store, store_arrays, write_tile
+from pipeline.store.chunks import load_codecs
 from pipeline.tiling import Tile, TileTask, tile_centres
 
 __all__ = ["PRELOAD", "TaskFailed", "TaskStats", "compute_task", "compute_tile", "dask_setup"]
@@ -36,14 +37,16 @@ PRELOAD = "pipeline.compute.tasks"
 def dask_setup(worker: object) -> None:
     """distributed calls this in a worker that preloads the module, before the worker joins.
 
-    Registering numba's library (`register_numba`, 0.26 s on a 2-core EPYC) is the largest part
-    of a worker's first task otherwise: 3 % of a 2-worker seed-10M job's worker time. Here it
-    runs with the worker's start-up, before any task, and once for every job the worker serves.
+    Registering numba's library (`register_numba`, 0.26 s on a 2-core EPYC) and loading zarr
+    and its codecs for the writes (`load_codecs`, 0.08 s) were most of a worker's first task
+    otherwise: 4 % of a 2-worker seed-10M job's worker time. Here they run with the worker's
+    start-up, before any task, and once for every job the worker serves.
     Then what the worker holds after start-up is moved out of the garbage collector's sight
     (`gc.freeze`): it lives as long as the worker, and each of the ~700 collections of a
     seed-10M job's worker scanned it again (0.5 to 0.7 s of collections a worker; 0.25 s after).
     """
     register_numba()
+    load_codecs()
     keep_freed_memory()
     gc.freeze()
 

@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from zarr.core.buffer import Buffer, NDBuffer
     from zarr.core.metadata.v3 import ArrayV3Metadata
 
-__all__ = ["Chunk", "encode_chunk", "read_metadata"]
+__all__ = ["Chunk", "encode_chunk", "load_codecs", "read_metadata"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,21 @@ def encode_chunk(
             return Chunk(key, None)
         spec = codec.resolve_metadata(spec)
     return Chunk(key, chunk)
+
+
+def load_codecs() -> None:
+    """Import zarr and the stores' codecs and encode one small chunk with them: what a process's
+    first tile write pays otherwise (84 ms in a fresh dask worker, a first task's write 30 times
+    the next one's), so that a worker pays it as it starts (pipeline/compute/tasks.py)."""
+    import zarr
+    from zarr.storage import MemoryStore
+
+    from pipeline.store.layout import chunk_codecs
+
+    array = zarr.create_array(
+        MemoryStore(), shape=(2, 2), chunks=(2, 2), dtype="float32", compressors=chunk_codecs()
+    )
+    encode_chunk(array.metadata, "codecs", (0, 0), np.ones((2, 2), np.float32))
 
 
 def _all_fill(chunk: NDBuffer, data: npt.NDArray, fill: Any) -> bool:
