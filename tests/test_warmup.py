@@ -80,6 +80,9 @@ def test_a_cold_first_run_with_two_workers_compiles_once_and_says_so_once(
         "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
         "NUMBA_DEBUG_CACHE": "1",
         "PYTHONPATH": str(ROOT),
+        # numba's cache lines come from the command and from its worker, each block-buffered
+        # into the pipe otherwise: a worker's line could wait in its buffer until it exits.
+        "PYTHONUNBUFFERED": "1",
     }
     command = [str(Path(sys.executable).with_name("dpfractal")), "run", str(path)]
 
@@ -203,6 +206,9 @@ def test_explore_compiles_a_cold_kernel_once_before_its_workers_load_it(tmp_path
         "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
         "NUMBA_DEBUG_CACHE": "1",
         "PYTHONPATH": str(ROOT),
+        # numba's cache lines come from the command and from its worker, each block-buffered
+        # into the pipe otherwise: a worker's line could wait in its buffer until it exits.
+        "PYTHONUNBUFFERED": "1",
     }
     command = [
         str(Path(sys.executable).with_name("dpfractal")),
@@ -214,23 +220,23 @@ def test_explore_compiles_a_cold_kernel_once_before_its_workers_load_it(tmp_path
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
-        text=True,
         start_new_session=True,
     )
-    lines: list[str] = []
+    said, raw = "", b""
+    loaded = re.compile(r"data loaded from .*flip_core\.flip_times_core")
     try:
         deadline = time.monotonic() + 300
-        while not any(
-            re.search(r"data loaded from .*flip_core\.flip_times_core", line) for line in lines
-        ):
-            assert time.monotonic() < deadline and server.poll() is None, "".join(lines)
+        # Raw reads, never a readline: two processes share the pipe, and a line one of them
+        # has half written must not block the wait.
+        while not (loaded.search(said) and "explorer at " in said):
+            assert time.monotonic() < deadline and server.poll() is None, said
             if select.select([server.stdout], [], [], 1.0)[0]:
-                lines.append(server.stdout.readline())
+                raw += os.read(server.stdout.fileno(), 65536)
+                said = raw.decode(errors="replace")
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=60)
         server.stdout.close()
-    said = "".join(lines)
     served = said.index("explorer at ")
     assert len(re.findall(r"compiling the flip-time kernel", said[:served])) == 1, said
     assert len(re.findall(r"data saved to .*flip_core\.flip_times_core", said)) == 1, said
