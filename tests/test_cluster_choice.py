@@ -74,3 +74,16 @@ def test_auto_over_the_threshold_runs_on_a_real_local_cluster(
     out = capsys.readouterr().out
     assert f"local cluster: {local_cpus()} worker processes up" in out
     assert "1,024 points" in out
+
+
+def test_errors_in_callbacks_on_the_clients_event_loop_stay_off_the_terminal() -> None:
+    # A Ctrl-C that lands before distributed's `sync` has made its future makes its cancel
+    # callback raise NameError, which tornado logs with a traceback; the driver says one line.
+    import logging
+
+    callbacks = logging.getLogger("tornado.application")
+    assert callbacks.isEnabledFor(logging.ERROR)
+    with cluster.quiet_dask():
+        assert not callbacks.isEnabledFor(logging.ERROR)
+        assert not logging.getLogger("distributed.client").isEnabledFor(logging.ERROR)
+    assert callbacks.isEnabledFor(logging.ERROR)

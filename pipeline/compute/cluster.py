@@ -92,8 +92,10 @@ def quiet_dask() -> Iterator[None]:
     """
     # distributed's config gives some children levels of their own ("distributed.client":
     # warning), so quieting the parent alone lets a lost scheduler's reconnect traceback
-    # through (tests/test_cluster_faults.py).
-    names = ["distributed"] + [
+    # through (tests/test_cluster_faults.py). Callbacks on the client's event loop log through
+    # tornado's: a Ctrl-C that lands before distributed's `sync` has made its future logs a
+    # NameError from its cancel callback (tests/test_failures.py, once in a CI run).
+    names = ["distributed", "tornado.application"] + [
         name for name in logging.root.manager.loggerDict if name.startswith("distributed.")
     ]
     loggers = [logging.getLogger(name) for name in names]
