@@ -36,9 +36,13 @@ def _config(tmp_path: Path, name: str) -> Path:
     return path
 
 
+# Every store of this module has these tiles: planned once, not at each poll of a wait.
+PLAN = plan_tiles(load_job(tiny_config("plan.zarr", grid=GRID)).grid)
+
+
 def _tiles(store: Path) -> int:
     # Done tiles: their done-marker chunks (the status/c folders exist before any of them).
-    return len(done_tiles(store, plan_tiles(load_job(tiny_config(store, grid=GRID)).grid)))
+    return len(done_tiles(store, PLAN))
 
 
 @pytest.fixture
